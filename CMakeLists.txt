@@ -1,0 +1,87 @@
+cmake_minimum_required(VERSION 3.25)
+project(raycast VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(RAYCAST_BUILD_TESTS "Build the tests" ${PROJECT_IS_TOP_LEVEL})
+option(RAYCAST_WARNINGS_AS_ERRORS "Treat warnings as errors" OFF)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3.10 REQUIRED)
+find_package(CLI11 2.1 REQUIRED)
+find_package(TBB REQUIRED)
+find_package(tinyobjloader REQUIRED)
+find_package(assimp REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
+
+# Exactness: a*b - c*d must round the same way wherever it is written, so the
+# compiler may not fuse it into an FMA (the watertight triangle test relies on it).
+set(RAYCAST_COMPILE_OPTIONS -Wall -Wextra -Wpedantic -ffp-contract=off
+  # GCC 12 reports false -Wrestrict positives inside std::string (GCC bug 105329).
+  -Wno-restrict)
+if(RAYCAST_WARNINGS_AS_ERRORS)
+  list(APPEND RAYCAST_COMPILE_OPTIONS -Werror)
+endif()
+
+add_library(raycast
+  src/camera.cpp
+  src/error.cpp
+  src/first_hit.cpp
+  src/image_io.cpp
+  src/mesh.cpp
+  src/mesh_gen.cpp
+  src/mesh_io.cpp
+  src/plane.cpp
+  src/render.cpp
+  src/scene.cpp
+  src/scene_io.cpp
+  src/sphere.cpp
+  src/triangle.cpp
+)
+add_library(raycast::raycast ALIAS raycast)
+target_include_directories(raycast PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:include>)
+target_compile_options(raycast PRIVATE ${RAYCAST_COMPILE_OPTIONS})
+target_link_libraries(raycast
+  PUBLIC Eigen3::Eigen
+  PRIVATE nlohmann_json::nlohmann_json TBB::tbb tinyobjloader::tinyobjloader_double
+          assimp::assimp PkgConfig::STB)
+
+# The command.
+add_executable(raycast_cli cli/main.cpp)
+set_target_properties(raycast_cli PROPERTIES OUTPUT_NAME raycast)
+target_compile_options(raycast_cli PRIVATE ${RAYCAST_COMPILE_OPTIONS})
+target_link_libraries(raycast_cli PRIVATE raycast CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb)
+
+# The default scene: its JSON from scenes/, its mesh generated here (no data committed).
+add_executable(make_default_mesh tools/make_default_mesh.cpp)
+target_compile_options(make_default_mesh PRIVATE ${RAYCAST_COMPILE_OPTIONS})
+target_link_libraries(make_default_mesh PRIVATE raycast)
+set(RAYCAST_SCENE_DIR ${PROJECT_BINARY_DIR}/scenes)
+add_custom_command(
+  OUTPUT ${RAYCAST_SCENE_DIR}/torus-knot.stl ${RAYCAST_SCENE_DIR}/default.json
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${RAYCAST_SCENE_DIR}
+  COMMAND make_default_mesh ${RAYCAST_SCENE_DIR}/torus-knot.stl
+  COMMAND ${CMAKE_COMMAND} -E copy ${PROJECT_SOURCE_DIR}/scenes/default.json ${RAYCAST_SCENE_DIR}/default.json
+  DEPENDS make_default_mesh ${PROJECT_SOURCE_DIR}/scenes/default.json
+  COMMENT "Generating the default scene")
+add_custom_target(default_scene ALL DEPENDS ${RAYCAST_SCENE_DIR}/torus-knot.stl ${RAYCAST_SCENE_DIR}/default.json)
+
+include(GNUInstallDirs)
+install(TARGETS raycast raycast_cli EXPORT raycastTargets)
+install(DIRECTORY include/raycast DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(FILES ${RAYCAST_SCENE_DIR}/default.json ${RAYCAST_SCENE_DIR}/torus-knot.stl
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/raycast/scenes)
+install(EXPORT raycastTargets NAMESPACE raycast:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/raycast)
+
+if(RAYCAST_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

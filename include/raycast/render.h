@@ -1,0 +1,59 @@
+#pragma once
+// Rendering: one viewing ray per pixel, and the three false-colour images of the course.
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "raycast/hit.h"
+#include "raycast/scene.h"
+
+namespace raycast {
+
+// An 8-bit image, row-major from the top row, `channels` bytes per pixel (1 grey, 3 RGB).
+struct Image {
+  int width = 0;
+  int height = 0;
+  int channels = 0;
+  std::vector<std::uint8_t> pixels;
+};
+
+// Which images to make.
+struct Passes {
+  bool id = true;
+  bool depth = true;
+  bool normal = true;
+};
+
+// The images of one render; an image not asked for stays empty.
+struct Images {
+  Image id;
+  Image depth;
+  Image normal;
+};
+
+// How to render.
+struct RenderOptions {
+  int width = 640;
+  int height = 360;
+  Passes passes;
+};
+
+// The id colour of object index k: colour_map[k mod 9].
+std::array<std::uint8_t, 3> id_colour(int object);
+
+// The depth grey of a hit: floor(255 * min(1, focal_length / (t |direction|))).
+std::uint8_t depth_grey(double focal_length, double t, const Eigen::Vector3d& direction);
+
+// The normal colour of a unit normal: floor(255 * (n / 2 + 1/2)) per channel.
+std::array<std::uint8_t, 3> normal_colour(const Eigen::Vector3d& normal);
+
+// The largest image, in pixels, that render() accepts unless told otherwise.
+inline constexpr long long default_max_pixels = 1LL << 28;
+
+// Renders the scene: for each pixel, the first hit with min_t = 1 of its viewing ray,
+// written into the images asked for (black where nothing is hit). Rows are cast in
+// parallel; the result does not depend on the number of threads.
+Images render(const Scene& scene, const RenderOptions& options);
+
+}  // namespace raycast

@@ -1,0 +1,25 @@
+#pragma once
+// Loading scenes: the course's JSON format, validated field by field.
+
+#include <filesystem>
+#include <string>
+
+#include "raycast/scene.h"
+
+namespace raycast {
+
+// Limits on what a scene may ask for, checked before anything is allocated.
+struct LoadLimits {
+  long long max_triangles = 200'000'000;  // per mesh
+  int max_json_depth = 64;
+};
+
+// Reads a scene file and every mesh it names (paths relative to the scene file).
+// Throws InputError naming the file, the JSON path of the field and the problem.
+Scene load_scene(const std::filesystem::path& path, const LoadLimits& limits = {});
+
+// Parses scene JSON text; `file` names it in errors and `folder` resolves mesh paths.
+Scene parse_scene(const std::string& text, const std::string& file,
+                  const std::filesystem::path& folder, const LoadLimits& limits = {});
+
+}  // namespace raycast

@@ -1,0 +1,31 @@
+#pragma once
+// Ray-triangle intersection (textbook step: triangle).
+
+#include <array>
+#include <optional>
+
+#include <Eigen/Core>
+
+#include "raycast/ray.h"
+
+namespace raycast {
+
+// A single triangle with corners a, b, c.
+struct Triangle {
+  std::array<Eigen::Vector3d, 3> corners;
+};
+
+// The t >= min_t where the ray meets triangle (a, b, c), if any: the solution of
+// e + t d = a + alpha (b - a) + beta (c - a) with alpha, beta >= 0, alpha + beta <= 1,
+// computed with the watertight test of Woop, Benthin and Wald (JCGT 2013), so that a
+// ray through a shared edge or vertex of a closed mesh never slips through.
+// A ray parallel to the triangle, or a triangle of zero area, has no hit.
+std::optional<double> intersect_triangle(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                                         const Eigen::Vector3d& c, const Ray& ray,
+                                         double min_t);
+
+// The unit normal normalize((b - a) x (c - a)), never flipped toward the viewer.
+Eigen::Vector3d triangle_normal(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                                const Eigen::Vector3d& c);
+
+}  // namespace raycast

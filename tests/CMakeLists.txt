@@ -1,0 +1,25 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+add_executable(raycast_tests
+  camera_test.cpp
+  cli_test.cpp
+  first_hit_test.cpp
+  golden_test.cpp
+  mesh_io_test.cpp
+  plane_test.cpp
+  render_test.cpp
+  scene_io_test.cpp
+  sphere_test.cpp
+  test_support.cpp
+  triangle_test.cpp
+  watertight_test.cpp
+)
+target_compile_options(raycast_tests PRIVATE ${RAYCAST_COMPILE_OPTIONS})
+target_link_libraries(raycast_tests PRIVATE raycast GTest::gtest_main PkgConfig::STB TBB::tbb)
+target_compile_definitions(raycast_tests PRIVATE
+  RAYCAST_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
+  RAYCAST_CLI="$<TARGET_FILE:raycast_cli>"
+  RAYCAST_DEFAULT_SCENE="${RAYCAST_SCENE_DIR}/default.json")
+add_dependencies(raycast_tests raycast_cli default_scene)
+gtest_discover_tests(raycast_tests DISCOVERY_TIMEOUT 60)

@@ -1,0 +1,101 @@
+#include "test_support.h"
+
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <fstream>
+#include <random>
+#include <sstream>
+#include <stdexcept>
+
+#include <stb_image.h>
+
+extern char** environ;
+
+namespace raycast::testing {
+
+namespace fs = std::filesystem;
+
+std::optional<fs::path> seed_scenes_folder() {
+  const fs::path folder = fs::path(RAYCAST_SHARED_DIR) / "seed-scenes";
+  if (fs::is_directory(folder / "data") && fs::is_directory(folder / "expected")) return folder;
+  return std::nullopt;
+}
+
+Image read_png(const fs::path& path) {
+  int width = 0, height = 0, channels = 0;
+  unsigned char* data = stbi_load(path.c_str(), &width, &height, &channels, 0);
+  if (data == nullptr) throw std::runtime_error("cannot read PNG " + path.string());
+  Image image{width, height, channels, {}};
+  image.pixels.assign(data, data + static_cast<std::size_t>(width) * height * channels);
+  stbi_image_free(data);
+  return image;
+}
+
+namespace {
+std::string read_text(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+}  // namespace
+
+CommandResult run_raycast(const std::vector<std::string>& arguments) {
+  TemporaryFolder capture;
+  const fs::path out_path = capture.path() / "stdout", err_path = capture.path() / "stderr";
+
+  std::vector<std::string> words{RAYCAST_CLI};
+  words.insert(words.end(), arguments.begin(), arguments.end());
+  std::vector<char*> argv;
+  for (auto& word : words) argv.push_back(word.data());
+  argv.push_back(nullptr);
+
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addopen(&actions, 0, "/dev/null", O_RDONLY, 0);
+  posix_spawn_file_actions_addopen(&actions, 1, out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_addopen(&actions, 2, err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  pid_t pid = 0;
+  const int spawned = posix_spawn(&pid, argv[0], &actions, nullptr, argv.data(), environ);
+  posix_spawn_file_actions_destroy(&actions);
+  if (spawned != 0) throw std::runtime_error("cannot run " + words[0]);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  // A crash shows as 128 + signal, like a shell, so tests can tell it from an exit code.
+  const int exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  return {exit_code, read_text(out_path), read_text(err_path)};
+}
+
+TemporaryFolder::TemporaryFolder() {
+  std::random_device seed;
+  path_ = fs::temp_directory_path() / ("raycast-test-" + std::to_string(::getpid()) + "-" + std::to_string(seed()));
+  fs::create_directories(path_);
+}
+
+TemporaryFolder::~TemporaryFolder() {
+  std::error_code ignored;
+  fs::permissions(path_, fs::perms::owner_all, fs::perm_options::add, ignored);
+  fs::remove_all(path_, ignored);
+}
+
+fs::path TemporaryFolder::write(const std::string& name, const std::string& text) const {
+  const fs::path file = path_ / name;
+  fs::create_directories(file.parent_path());
+  std::ofstream(file, std::ios::binary) << text;
+  return file;
+}
+
+std::vector<std::string> list_files(const fs::path& folder) {
+  std::vector<std::string> files;
+  if (!fs::exists(folder)) return files;
+  for (const auto& entry : fs::recursive_directory_iterator(folder))
+    if (!entry.is_directory()) files.push_back(fs::relative(entry.path(), folder).string());
+  std::sort(files.begin(), files.end());
+  return files;
+}
+
+}  // namespace raycast::testing

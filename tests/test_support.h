@@ -1,0 +1,47 @@
+#pragma once
+// Helpers shared by the tests: where the course scenes are, reading PNGs, running the command.
+
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "raycast/render.h"
+
+namespace raycast::testing {
+
+// ../shared/seed-scenes beside the project, or nothing when it is absent.
+std::optional<std::filesystem::path> seed_scenes_folder();
+
+// Reads a PNG into an Image with its own channel count; throws on failure.
+Image read_png(const std::filesystem::path& path);
+
+// What a finished command did.
+struct CommandResult {
+  int exit_code;
+  std::string out;
+  std::string err;
+};
+
+// Runs the raycast command with these arguments, capturing stdout and stderr.
+CommandResult run_raycast(const std::vector<std::string>& arguments);
+
+// A fresh, empty folder under the system temporary folder, removed when this object dies.
+class TemporaryFolder {
+ public:
+  TemporaryFolder();
+  ~TemporaryFolder();
+  TemporaryFolder(const TemporaryFolder&) = delete;
+  TemporaryFolder& operator=(const TemporaryFolder&) = delete;
+  const std::filesystem::path& path() const { return path_; }
+  // Writes text to a file in this folder and returns its path.
+  std::filesystem::path write(const std::string& name, const std::string& text) const;
+
+ private:
+  std::filesystem::path path_;
+};
+
+// Every file below a folder (recursively), as paths relative to it.
+std::vector<std::string> list_files(const std::filesystem::path& folder);
+
+}  // namespace raycast::testing
