@@ -32,8 +32,12 @@ void check_file_is_readable(const std::filesystem::path& path) {
   std::error_code error;
   if (std::filesystem::is_directory(path, error))
     throw InputError(path.string(), "", "is a folder, not a mesh file");
-  if (!std::filesystem::exists(path, error))
+  const auto status = std::filesystem::status(path, error);
+  if (!std::filesystem::exists(status))
     throw InputError(path.string(), "", "cannot be read (no such file)");
+  // A FIFO or device could block the reader forever or never end.
+  if (!std::filesystem::is_regular_file(status))
+    throw InputError(path.string(), "", "is not a regular file");
 }
 
 std::string read_file(const std::filesystem::path& path) {

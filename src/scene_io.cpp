@@ -203,6 +203,8 @@ Scene load_scene(const std::filesystem::path& path, const LoadLimits& limits) {
   std::error_code error;
   if (std::filesystem::is_directory(path, error))
     throw InputError(file, "", "is a folder, not a scene file");
+  if (std::filesystem::exists(path, error) && !std::filesystem::is_regular_file(path, error))
+    throw InputError(file, "", "is not a regular file");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(file, "", "cannot be read (" + std::string(std::strerror(errno)) + ")");
   std::ostringstream text;

@@ -9,10 +9,16 @@ std::optional<double> intersect_sphere(const Sphere& sphere, const Ray& ray, dou
   const Eigen::Vector3d& d = ray.direction;
   const Eigen::Vector3d to_eye = ray.origin - sphere.center;
   const double a = d.dot(d);
+  if (a == 0) return std::nullopt;
   const double b = 2 * d.dot(to_eye);
   const double c = to_eye.dot(to_eye) - sphere.radius * sphere.radius;
-  const double discriminant = b * b - 4 * a * c;
-  if (!(discriminant >= 0) || a == 0) return std::nullopt;
+  // b^2 - 4ac loses r^2 entirely when the sphere is small and far; the equal form
+  // 4a (r^2 - |perpendicular|^2), with the perpendicular from the centre to the ray,
+  // does not (pbrt-v4, section 6.8.1).
+  const Eigen::Vector3d perpendicular = to_eye - (b / (2 * a)) * d;
+  const double discriminant =
+      4 * a * (sphere.radius * sphere.radius - perpendicular.dot(perpendicular));
+  if (!(discriminant >= 0)) return std::nullopt;
 
   if (discriminant == 0) {  // tangent: one hit
     const double t = -b / (2 * a);
