@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <fstream>
 #include <random>
 #include <sstream>
@@ -20,7 +21,9 @@ namespace raycast::testing {
 namespace fs = std::filesystem;
 
 std::optional<fs::path> seed_scenes_folder() {
-  const fs::path folder = fs::path(RAYCAST_SHARED_DIR) / "seed-scenes";
+  // RAYCAST_SHARED_DIR in the environment overrides the build's guess (../shared).
+  const char* shared = std::getenv("RAYCAST_SHARED_DIR");
+  const fs::path folder = fs::path(shared != nullptr ? shared : RAYCAST_SHARED_DIR) / "seed-scenes";
   if (fs::is_directory(folder / "data") && fs::is_directory(folder / "expected")) return folder;
   return std::nullopt;
 }

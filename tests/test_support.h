@@ -10,7 +10,7 @@
 
 namespace raycast::testing {
 
-// ../shared/seed-scenes beside the project, or nothing when it is absent.
+// ../shared/seed-scenes beside the project (or under $RAYCAST_SHARED_DIR), or nothing when absent.
 std::optional<std::filesystem::path> seed_scenes_folder();
 
 // Reads a PNG into an Image with its own channel count; throws on failure.
