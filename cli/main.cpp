@@ -40,6 +40,7 @@ struct RenderParams {
   int threads = 0;  // 0: every core
   long long max_pixels = raycast::default_max_pixels;
   long long max_triangles = raycast::LoadLimits{}.max_triangles;
+  long long max_mesh_bytes = raycast::LoadLimits{}.max_mesh_bytes;
 };
 
 // A bad value on the command line: exit 2.
@@ -85,6 +86,7 @@ int run_render(const RenderParams& params) {
   const auto load_start = Clock::now();
   raycast::LoadLimits limits;
   limits.max_triangles = params.max_triangles;
+  limits.max_mesh_bytes = params.max_mesh_bytes;
   const raycast::Scene scene = raycast::load_scene(scene_path, limits);
   const double load_ms = milliseconds_since(load_start);
 
@@ -150,6 +152,8 @@ int main(int argc, char** argv) {
   render->add_option("--max-pixels", params.max_pixels, "Refuse images with more pixels than this")
       ->check(CLI::PositiveNumber)->capture_default_str();
   render->add_option("--max-triangles", params.max_triangles, "Refuse meshes with more triangles than this")
+      ->check(CLI::PositiveNumber)->capture_default_str();
+  render->add_option("--max-mesh-bytes", params.max_mesh_bytes, "Refuse mesh files larger than this")
       ->check(CLI::PositiveNumber)->capture_default_str();
 
   try {

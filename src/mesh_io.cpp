@@ -21,7 +21,13 @@ namespace {
 constexpr std::size_t stl_header_bytes = 84;    // 80-byte header + uint32 triangle count
 constexpr std::size_t stl_triangle_bytes = 50;  // normal, 3 corners (float32), uint16
 
+// Unshared corners of this many triangles still fit the int32 vertex indices.
+constexpr long long max_indexable_triangles = 715'827'882;
+
 void check_triangle_limit(long long count, long long max_triangles, const std::string& file) {
+  if (count > max_indexable_triangles)
+    throw InputError(file, "", std::to_string(count) + " triangles exceed the most raycast can index (" +
+                                   std::to_string(max_indexable_triangles) + ")");
   if (count > max_triangles)
     throw InputError(file, "", std::to_string(count) + " triangles exceed the limit of " +
                                    std::to_string(max_triangles) +
@@ -40,8 +46,14 @@ void check_file_is_readable(const std::filesystem::path& path) {
     throw InputError(path.string(), "", "is not a regular file");
 }
 
-std::string read_file(const std::filesystem::path& path) {
+std::string read_file(const std::filesystem::path& path, const LoadLimits& limits) {
   check_file_is_readable(path);
+  std::error_code error;
+  const auto size = std::filesystem::file_size(path, error);
+  if (!error && size > static_cast<std::uintmax_t>(limits.max_mesh_bytes))
+    throw InputError(path.string(), "", std::to_string(size) + " bytes exceed the limit of " +
+                                            std::to_string(limits.max_mesh_bytes) +
+                                            " bytes per mesh file (raise it with --max-mesh-bytes)");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(path.string(), "", "cannot be read (" + std::string(std::strerror(errno)) + ")");
   std::ostringstream bytes;
@@ -179,17 +191,28 @@ bool starts_with_solid(std::string_view bytes) {
   return start != std::string_view::npos && bytes.substr(start, 5) == "solid";
 }
 
-Mesh load_obj(const std::filesystem::path& path, long long max_triangles) {
-  check_file_is_readable(path);
-  const std::string file = path.string();
+// tinyobjloader's error text can run over several lines; keep the first.
+std::string first_line(std::string message) {
+  if (auto newline = message.find_first_of("\r\n"); newline != std::string::npos) message.resize(newline);
+  return message;
+}
+
+std::string lower_extension(const std::filesystem::path& path) {
+  std::string extension = path.extension().string();
+  for (char& c : extension) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return extension;
+}
+
+}  // namespace
+
+Mesh parse_obj(const std::string& text, const std::string& file, const LoadLimits& limits) {
   tinyobj::ObjReaderConfig config;
   config.triangulate = true;
   config.vertex_color = false;
   tinyobj::ObjReader reader;
-  if (!reader.ParseFromFile(file, config)) {
-    std::string message = reader.Error();
-    while (!message.empty() && (message.back() == '\n' || message.back() == '\r')) message.pop_back();
-    if (auto newline = message.find('\n'); newline != std::string::npos) message.resize(newline);
+  // Materials are not needed, and must not be looked up beside an untrusted file.
+  if (!reader.ParseFromString(text, "", config)) {
+    const std::string message = first_line(reader.Error());
     throw InputError(file, "", "malformed OBJ: " + (message.empty() ? std::string("unreadable") : message));
   }
   const auto& positions = reader.GetAttrib().vertices;
@@ -203,7 +226,7 @@ Mesh load_obj(const std::filesystem::path& path, long long max_triangles) {
   }
   long long count = 0;
   for (const auto& shape : reader.GetShapes()) count += static_cast<long long>(shape.mesh.indices.size() / 3);
-  check_triangle_limit(count, max_triangles, file);
+  check_triangle_limit(count, limits.max_triangles, file);
   mesh.triangles.reserve(count);
   for (const auto& shape : reader.GetShapes()) {
     const auto& indices = shape.mesh.indices;
@@ -223,18 +246,16 @@ Mesh load_obj(const std::filesystem::path& path, long long max_triangles) {
   return mesh;
 }
 
-Mesh load_ply(const std::filesystem::path& path, long long max_triangles) {
-  check_file_is_readable(path);
-  const std::string file = path.string();
+Mesh parse_ply(std::string_view bytes, const std::string& file, const LoadLimits& limits) {
   Assimp::Importer importer;
   // Triangulate only: no welding, no reordering, so triangle k is the file's face k.
-  const aiScene* scene = importer.ReadFile(file, aiProcess_Triangulate);
+  const aiScene* scene = importer.ReadFileFromMemory(bytes.data(), bytes.size(), aiProcess_Triangulate, "ply");
   if (scene == nullptr)
-    throw InputError(file, "", std::string("malformed PLY: ") + importer.GetErrorString());
+    throw InputError(file, "", "malformed PLY: " + first_line(importer.GetErrorString()));
   Mesh mesh;
   long long count = 0;
   for (unsigned m = 0; m < scene->mNumMeshes; ++m) count += scene->mMeshes[m]->mNumFaces;
-  check_triangle_limit(count, max_triangles, file);
+  check_triangle_limit(count, limits.max_triangles, file);
   for (unsigned m = 0; m < scene->mNumMeshes; ++m) {
     const aiMesh& part = *scene->mMeshes[m];
     const auto first_vertex = static_cast<std::int32_t>(mesh.vertices.size());
@@ -260,21 +281,13 @@ Mesh load_ply(const std::filesystem::path& path, long long max_triangles) {
   return mesh;
 }
 
-std::string lower_extension(const std::filesystem::path& path) {
-  std::string extension = path.extension().string();
-  for (char& c : extension) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return extension;
-}
-
-}  // namespace
-
-Mesh parse_stl(std::string_view bytes, const std::string& file, long long max_triangles) {
+Mesh parse_stl(std::string_view bytes, const std::string& file, const LoadLimits& limits) {
   if (bytes.size() >= stl_header_bytes) {
     std::uint32_t count = 0;
     std::memcpy(&count, bytes.data() + 80, sizeof count);
     const std::uint64_t expected = stl_header_bytes + std::uint64_t{count} * stl_triangle_bytes;
     if (expected == bytes.size()) {
-      check_triangle_limit(count, max_triangles, file);
+      check_triangle_limit(count, limits.max_triangles, file);
       return parse_binary_stl(bytes, count, file);
     }
     if (!starts_with_solid(bytes))
@@ -286,18 +299,18 @@ Mesh parse_stl(std::string_view bytes, const std::string& file, long long max_tr
     throw InputError(file, "", "not an STL file: " + std::to_string(bytes.size()) +
                                    " bytes is too short for a binary STL and it does not start with \"solid\"");
   }
-  return parse_ascii_stl(bytes, file, max_triangles);
+  return parse_ascii_stl(bytes, file, limits.max_triangles);
 }
 
-Mesh load_stl(const std::filesystem::path& path, long long max_triangles) {
-  return parse_stl(read_file(path), path.string(), max_triangles);
+Mesh load_stl(const std::filesystem::path& path, const LoadLimits& limits) {
+  return parse_stl(read_file(path, limits), path.string(), limits);
 }
 
-Mesh load_mesh(const std::filesystem::path& path, long long max_triangles) {
+Mesh load_mesh(const std::filesystem::path& path, const LoadLimits& limits) {
   const std::string extension = lower_extension(path);
-  if (extension == ".stl") return load_stl(path, max_triangles);
-  if (extension == ".obj") return load_obj(path, max_triangles);
-  if (extension == ".ply") return load_ply(path, max_triangles);
+  if (extension == ".stl") return load_stl(path, limits);
+  if (extension == ".obj") return parse_obj(read_file(path, limits), path.string(), limits);
+  if (extension == ".ply") return parse_ply(read_file(path, limits), path.string(), limits);
   throw InputError(path.string(), "", "unknown mesh format \"" + extension + "\" (expected .stl, .obj or .ply)");
 }
 

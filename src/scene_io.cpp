@@ -159,8 +159,8 @@ class SceneReader {
     if (name.empty()) fail(child(path, key), "must name a mesh file, got \"\"");
     const std::filesystem::path mesh_path = folder_ / name;
     try {
-      if (has_stl) return load_stl(mesh_path, limits_.max_triangles);
-      return load_mesh(mesh_path, limits_.max_triangles);
+      if (has_stl) return load_stl(mesh_path, limits_);
+      return load_mesh(mesh_path, limits_);
     } catch (const InputError& error) {
       // Name the scene field too, so the user knows which object's mesh is bad.
       fail(child(path, key), error.what());

@@ -68,7 +68,9 @@ TEST(Stl, TriangleLimitIsCheckedBeforeReading) {
   bytes.append(reinterpret_cast<const char*>(&count), 4);
   bytes.append(150, '\0');
   try {
-    parse_stl(bytes, "x.stl", 2);
+    LoadLimits limits;
+    limits.max_triangles = 2;
+    parse_stl(bytes, "x.stl", limits);
     FAIL() << "no error";
   } catch (const InputError& error) {
     EXPECT_NE(std::string(error.what()).find("3 triangles exceed the limit of 2"), std::string::npos) << error.what();

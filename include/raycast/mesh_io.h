@@ -5,21 +5,27 @@
 #include <string>
 #include <string_view>
 
+#include "raycast/limits.h"
 #include "raycast/mesh.h"
 
 namespace raycast {
 
 // Reads a mesh, choosing the format by the file's extension (.stl, .obj, .ply).
 // Throws InputError naming the file and the problem.
-Mesh load_mesh(const std::filesystem::path& path, long long max_triangles = 200'000'000);
+Mesh load_mesh(const std::filesystem::path& path, const LoadLimits& limits = {});
 
 // Reads an STL file, binary or ASCII: binary when its size is 84 + 50 n for the
 // triangle count n in its header, ASCII when it starts with "solid".
-Mesh load_stl(const std::filesystem::path& path, long long max_triangles = 200'000'000);
+Mesh load_stl(const std::filesystem::path& path, const LoadLimits& limits = {});
 
 // Parses STL bytes already in memory; `file` names them in errors.
-Mesh parse_stl(std::string_view bytes, const std::string& file,
-               long long max_triangles = 200'000'000);
+Mesh parse_stl(std::string_view bytes, const std::string& file, const LoadLimits& limits = {});
+
+// Parses Wavefront OBJ text (through tinyobjloader); `file` names it in errors.
+Mesh parse_obj(const std::string& text, const std::string& file, const LoadLimits& limits = {});
+
+// Parses PLY bytes, ASCII or binary (through Assimp); `file` names them in errors.
+Mesh parse_ply(std::string_view bytes, const std::string& file, const LoadLimits& limits = {});
 
 // Writes a mesh as binary STL (float32 coordinates), for generated test meshes.
 void save_stl(const Mesh& mesh, const std::filesystem::path& path);

@@ -4,15 +4,10 @@
 #include <filesystem>
 #include <string>
 
+#include "raycast/limits.h"
 #include "raycast/scene.h"
 
 namespace raycast {
-
-// Limits on what a scene may ask for, checked before anything is allocated.
-struct LoadLimits {
-  long long max_triangles = 200'000'000;  // per mesh
-  int max_json_depth = 64;
-};
 
 // Reads a scene file and every mesh it names (paths relative to the scene file).
 // Throws InputError naming the file, the JSON path of the field and the problem.
