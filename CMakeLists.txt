@@ -10,6 +10,7 @@ endif()
 
 option(RAYCAST_BUILD_TESTS "Build the tests" ${PROJECT_IS_TOP_LEVEL})
 option(RAYCAST_WARNINGS_AS_ERRORS "Treat warnings as errors" OFF)
+option(RAYCAST_BUILD_FUZZERS "Build the libFuzzer targets (needs clang)" OFF)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.10 REQUIRED)
@@ -22,9 +23,11 @@ pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
 
 # Exactness: a*b - c*d must round the same way wherever it is written, so the
 # compiler may not fuse it into an FMA (the watertight triangle test relies on it).
-set(RAYCAST_COMPILE_OPTIONS -Wall -Wextra -Wpedantic -ffp-contract=off
+set(RAYCAST_COMPILE_OPTIONS -Wall -Wextra -Wpedantic -ffp-contract=off)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   # GCC 12 reports false -Wrestrict positives inside std::string (GCC bug 105329).
-  -Wno-restrict)
+  list(APPEND RAYCAST_COMPILE_OPTIONS -Wno-restrict)
+endif()
 if(RAYCAST_WARNINGS_AS_ERRORS)
   list(APPEND RAYCAST_COMPILE_OPTIONS -Werror)
 endif()
@@ -84,4 +87,8 @@ install(EXPORT raycastTargets NAMESPACE raycast:: DESTINATION ${CMAKE_INSTALL_LI
 if(RAYCAST_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+
+if(RAYCAST_BUILD_FUZZERS)
+  add_subdirectory(fuzz)
 endif()

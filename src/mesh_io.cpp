@@ -34,6 +34,11 @@ void check_triangle_limit(long long count, long long max_triangles, const std::s
                                    " (raise it with --max-triangles)");
 }
 
+// Mesh corners obey the same bound as scene coordinates (see limits.h).
+bool is_valid_vertex(const Eigen::Vector3d& vertex) {
+  return vertex.allFinite() && vertex.cwiseAbs().maxCoeff() <= max_coordinate;
+}
+
 void check_file_is_readable(const std::filesystem::path& path) {
   std::error_code error;
   if (std::filesystem::is_directory(path, error))
@@ -79,8 +84,8 @@ Mesh parse_binary_stl(std::string_view bytes, std::size_t count, const std::stri
       Eigen::Vector3d vertex;
       for (int axis = 0; axis < 3; ++axis)
         vertex[axis] = read_float32(record + 12 + 12 * corner + 4 * axis);
-      if (!vertex.allFinite())
-        throw InputError(file, "triangle " + std::to_string(k), "corner coordinates are not finite");
+      if (!is_valid_vertex(vertex))
+        throw InputError(file, "triangle " + std::to_string(k), "corner coordinates must be finite and at most 1e60 in magnitude");
       corner_ids[corner] = static_cast<std::int32_t>(mesh.vertices.size());
       mesh.vertices.push_back(vertex);
     }
@@ -176,6 +181,7 @@ Mesh parse_ascii_stl(std::string_view text, const std::string& file, long long m
       tokens.expect("vertex");
       Eigen::Vector3d vertex;
       for (int axis = 0; axis < 3; ++axis) vertex[axis] = tokens.number();
+      if (!is_valid_vertex(vertex)) tokens.fail("vertex coordinates must be at most 1e60 in magnitude");
       corner_ids[corner] = static_cast<std::int32_t>(mesh.vertices.size());
       mesh.vertices.push_back(vertex);
     }
@@ -220,8 +226,8 @@ Mesh parse_obj(const std::string& text, const std::string& file, const LoadLimit
   mesh.vertices.reserve(positions.size() / 3);
   for (std::size_t k = 0; k + 2 < positions.size(); k += 3) {
     const Eigen::Vector3d vertex(positions[k], positions[k + 1], positions[k + 2]);
-    if (!vertex.allFinite())
-      throw InputError(file, "vertex " + std::to_string(k / 3 + 1), "coordinates are not finite");
+    if (!is_valid_vertex(vertex))
+      throw InputError(file, "vertex " + std::to_string(k / 3 + 1), "coordinates must be finite and at most 1e60 in magnitude");
     mesh.vertices.push_back(vertex);
   }
   long long count = 0;
@@ -262,8 +268,8 @@ Mesh parse_ply(std::string_view bytes, const std::string& file, const LoadLimits
     for (unsigned k = 0; k < part.mNumVertices; ++k) {
       const aiVector3D& p = part.mVertices[k];
       const Eigen::Vector3d vertex(p.x, p.y, p.z);
-      if (!vertex.allFinite())
-        throw InputError(file, "vertex " + std::to_string(k), "coordinates are not finite");
+      if (!is_valid_vertex(vertex))
+        throw InputError(file, "vertex " + std::to_string(k), "coordinates must be finite and at most 1e60 in magnitude");
       mesh.vertices.push_back(vertex);
     }
     for (unsigned k = 0; k < part.mNumFaces; ++k) {

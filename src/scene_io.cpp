@@ -73,12 +73,16 @@ class SceneReader {
       fail(path, "must be a number, got " + describe(value));
     const double x = value.get<double>();
     if (!std::isfinite(x)) fail(path, "must be a finite number, got " + describe(value));
+    if (std::abs(x) > max_coordinate)
+      fail(path, "must be at most " + format_number(max_coordinate) + " in magnitude, got " + describe(value));
     return x;
   }
 
   double positive_number(const json& value, const std::string& path) const {
     const double x = number(value, path);
     if (!(x > 0)) fail(path, "must be a positive number, got " + describe(value));
+    if (x < min_positive_size)
+      fail(path, "must be at least " + format_number(min_positive_size) + ", got " + describe(value));
     return x;
   }
 
@@ -91,10 +95,8 @@ class SceneReader {
 
   Eigen::Vector3d nonzero_vector3(const json& value, const std::string& path) const {
     Eigen::Vector3d v = vector3(value, path);
-    // A vector whose squared length under- or overflows cannot be normalized either.
-    const double length = v.norm();
-    if (!(length > 0) || !std::isfinite(length))
-      fail(path, "must be a non-zero vector of finite length, got " + describe(value));
+    // stableNorm: a tiny vector whose squared length underflows still has a direction.
+    if (!(v.stableNorm() > 0)) fail(path, "must be a non-zero vector, got " + describe(value));
     return v;
   }
 

@@ -63,7 +63,9 @@ std::optional<double> intersect_triangle(const Eigen::Vector3d& a, const Eigen::
 
 Eigen::Vector3d triangle_normal(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
                                 const Eigen::Vector3d& c) {
-  return (b - a).cross(c - a).normalized();
+  // stableNormalized: a tiny triangle whose cross product would underflow when squared
+  // still gets a unit normal.
+  return (b - a).cross(c - a).stableNormalized();
 }
 
 }  // namespace raycast

@@ -13,4 +13,11 @@ struct LoadLimits {
   int max_json_depth = 64;                     // nesting of the scene file
 };
 
+// Every coordinate and size in a scene or mesh is at most this large in magnitude, and
+// every positive size (radius, focal length, image plane) at least min_positive_size:
+// then no product the intersection tests form (up to four factors) overflows or
+// underflows to zero, so no Inf or NaN can reach a hit or an image.
+inline constexpr double max_coordinate = 1e60;
+inline constexpr double min_positive_size = 1e-60;
+
 }  // namespace raycast

@@ -1,0 +1,12 @@
+// Fuzz target: OBJ parsing (tinyobjloader) and raycast's checks of its result.
+
+#include "fuzz_support.h"
+#include "raycast/mesh_io.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  return raycast::fuzz::run_one([&] {
+    raycast::LoadLimits limits;
+    limits.max_triangles = 100'000;
+    raycast::parse_obj(raycast::fuzz::as_text(data, size), "fuzz.obj", limits);
+  });
+}
