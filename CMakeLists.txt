@@ -17,7 +17,6 @@ find_package(nlohmann_json 3.10 REQUIRED)
 find_package(CLI11 2.1 REQUIRED)
 find_package(TBB REQUIRED)
 find_package(tinyobjloader REQUIRED)
-find_package(assimp REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
 
@@ -40,11 +39,14 @@ add_library(raycast
   src/mesh.cpp
   src/mesh_gen.cpp
   src/mesh_io.cpp
+  src/obj_reader.cpp
+  src/ply_reader.cpp
   src/plane.cpp
   src/render.cpp
   src/scene.cpp
   src/scene_io.cpp
   src/sphere.cpp
+  src/stl_reader.cpp
   src/triangle.cpp
 )
 add_library(raycast::raycast ALIAS raycast)
@@ -54,8 +56,7 @@ target_include_directories(raycast PUBLIC
 target_compile_options(raycast PRIVATE ${RAYCAST_COMPILE_OPTIONS})
 target_link_libraries(raycast
   PUBLIC Eigen3::Eigen
-  PRIVATE nlohmann_json::nlohmann_json TBB::tbb tinyobjloader::tinyobjloader_double
-          assimp::assimp PkgConfig::STB)
+  PRIVATE nlohmann_json::nlohmann_json TBB::tbb tinyobjloader::tinyobjloader_double PkgConfig::STB)
 
 # The command.
 add_executable(raycast_cli cli/main.cpp)

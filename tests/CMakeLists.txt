@@ -8,6 +8,9 @@ add_executable(raycast_tests
   golden_test.cpp
   mesh_io_test.cpp
   plane_test.cpp
+  ply_test.cpp
+  property_test.cpp
+  regression_test.cpp
   render_test.cpp
   scene_io_test.cpp
   sphere_test.cpp
@@ -19,7 +22,9 @@ target_compile_options(raycast_tests PRIVATE ${RAYCAST_COMPILE_OPTIONS})
 target_link_libraries(raycast_tests PRIVATE raycast GTest::gtest_main PkgConfig::STB TBB::tbb)
 target_compile_definitions(raycast_tests PRIVATE
   RAYCAST_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
+  RAYCAST_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   RAYCAST_CLI="$<TARGET_FILE:raycast_cli>"
   RAYCAST_DEFAULT_SCENE="${RAYCAST_SCENE_DIR}/default.json")
 add_dependencies(raycast_tests raycast_cli default_scene)
-gtest_discover_tests(raycast_tests DISCOVERY_TIMEOUT 60)
+# A hang (say, a reader looping on a bad file) fails its test instead of stalling CI.
+gtest_discover_tests(raycast_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)

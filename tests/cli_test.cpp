@@ -155,6 +155,9 @@ std::vector<BadInput> bad_inputs() {
   };
 }
 
+// Shown by GoogleTest instead of the struct's bytes.
+void PrintTo(const BadInput& bad, std::ostream* out) { *out << bad.name; }
+
 class BadInputTest : public ::testing::TestWithParam<BadInput> {};
 
 TEST_P(BadInputTest, ExitsWithOneLineMessageAndWritesNothing) {

@@ -116,25 +116,5 @@ TEST(Obj, FaceWithMissingVertexIsRefused) {
   EXPECT_THROW(load_mesh(path), InputError);
 }
 
-TEST(Ply, AsciiPlyLoadsInFileOrder) {
-  TemporaryFolder folder;
-  const auto path = folder.write("part.ply",
-                                 "ply\nformat ascii 1.0\n"
-                                 "element vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
-                                 "element face 2\nproperty list uchar int vertex_indices\nend_header\n"
-                                 "0 0 0\n1 0 0\n1 1 0\n0 1 0.5\n"
-                                 "3 0 1 2\n3 0 2 3\n");
-  const Mesh mesh = load_mesh(path);
-  ASSERT_EQ(mesh.triangles.size(), 2u);
-  EXPECT_EQ(corner(mesh, 0, 1), Vector3d(1, 0, 0));
-  EXPECT_EQ(corner(mesh, 1, 2), Vector3d(0, 1, 0.5));
-}
-
-TEST(Ply, MalformedPlyIsRefused) {
-  TemporaryFolder folder;
-  const auto path = folder.write("bad.ply", "ply\nformat ascii 1.0\nelement vertex 4\nend_header\n0 0\n");
-  EXPECT_THROW(load_mesh(path), InputError);
-}
-
 }  // namespace
 }  // namespace raycast
