@@ -2,7 +2,7 @@
 PRESET ?= release
 BUILD := build/$(PRESET)
 
-.PHONY: deps build render test clean
+.PHONY: deps build render test asan fuzz clean
 
 deps:
 	scripts/install-deps
@@ -18,6 +18,17 @@ render: build
 # Runs every test.
 test: build
 	ctest --preset $(PRESET)
+
+# The whole test suite under AddressSanitizer + UndefinedBehaviorSanitizer.
+asan: deps
+	cmake --preset asan >/dev/null
+	cmake --build --preset asan
+	ctest --preset asan
+
+# Every libFuzzer target for FUZZ_SECONDS each (clang, ASan + UBSan).
+FUZZ_SECONDS ?= 60
+fuzz: deps
+	scripts/fuzz $(FUZZ_SECONDS)
 
 clean:
 	rm -rf build out

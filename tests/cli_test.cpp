@@ -3,7 +3,9 @@
 
 #include <gtest/gtest.h>
 
+#include <sys/mount.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <fstream>
 
@@ -198,6 +200,59 @@ TEST(Command, MeshThatIsAFifoIsRefusedWithoutHanging) {
   EXPECT_EQ(result.exit_code, 1);
   EXPECT_NE(result.err.find("pipe.stl: is not a regular file"), std::string::npos) << result.err;
   EXPECT_FALSE(fs::exists(folder.path() / "out"));
+}
+
+// A tmpfs of a few kilobytes at `folder`, unmounted on destruction; mounting needs root.
+class TinyDisk {
+ public:
+  TinyDisk(const fs::path& folder, const std::string& options) : folder_(folder) {
+    fs::create_directories(folder);
+    mounted_ = ::mount("tmpfs", folder.c_str(), "tmpfs", 0, options.c_str()) == 0;
+  }
+  ~TinyDisk() {
+    if (mounted_) ::umount2(folder_.c_str(), MNT_DETACH);
+  }
+  bool mounted() const { return mounted_; }
+
+ private:
+  fs::path folder_;
+  bool mounted_ = false;
+};
+
+std::string read_all(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+TEST(Command, FullDiskLeavesEarlierImagesUntouchedAndNoPartialFile) {
+  TemporaryFolder folder;
+  const fs::path disk = folder.path() / "disk";
+  TinyDisk tiny(disk, "size=24k");
+  if (!tiny.mounted()) GTEST_SKIP() << "cannot mount a tmpfs here (needs root)";
+  for (const char* name : {"id.png", "depth.png", "normal.png"}) std::ofstream(disk / name) << "earlier " << name;
+  // The default scene's normal image at this size needs far more than the disk holds.
+  const auto result = run_raycast({"render", "-o", disk.string(), "-W", "320", "-H", "180"});
+  EXPECT_EQ(result.exit_code, 1);
+  EXPECT_NE(result.err.find("No space left on device"), std::string::npos) << result.err;
+  EXPECT_EQ(std::count(result.err.begin(), result.err.end(), '\n'), 1) << result.err;
+  EXPECT_EQ(testing::list_files(disk), (std::vector<std::string>{"depth.png", "id.png", "normal.png"}));
+  for (const char* name : {"id.png", "depth.png", "normal.png"})
+    EXPECT_EQ(read_all(disk / name), std::string("earlier ") + name);
+}
+
+TEST(Command, ReadOnlyFolderIsRefusedWithNothingWritten) {
+  TemporaryFolder folder;
+  const fs::path disk = folder.path() / "disk";
+  TinyDisk read_only(disk, "size=64k,mode=0755");
+  if (!read_only.mounted()) GTEST_SKIP() << "cannot mount a tmpfs here (needs root)";
+  std::ofstream(disk / "id.png") << "earlier";
+  ASSERT_EQ(::mount("tmpfs", disk.c_str(), nullptr, MS_REMOUNT | MS_RDONLY, nullptr), 0);
+  const auto scene = folder.write("scene.json", scene_with_objects("[]"));
+  const auto result = run_raycast({"render", scene.string(), "-o", disk.string(), "-W", "8", "-H", "8"});
+  EXPECT_EQ(result.exit_code, 1);
+  EXPECT_NE(result.err.find("Read-only file system"), std::string::npos) << result.err;
+  EXPECT_EQ(testing::list_files(disk), std::vector<std::string>{"id.png"});
+  EXPECT_EQ(read_all(disk / "id.png"), "earlier");
 }
 
 TEST(Command, RendersTheThreeImagesAndStats) {
