@@ -90,3 +90,38 @@ TEST(NumericalHostility, ViewingRaysFromInsideAndOnObjects) {
 
 }  // namespace
 }  // namespace raycast
+
+namespace raycast {
+namespace {
+
+// Degenerate meshes must load and render in bounded time, with the exact answer.
+Mesh make_repeated(int count, const std::array<Eigen::Vector3d, 3>& corners) {
+  Mesh mesh;
+  mesh.vertices.assign(corners.begin(), corners.end());
+  mesh.triangles.assign(count, {0, 1, 2});
+  return mesh;
+}
+
+TEST(DegenerateMeshes, RenderInBoundedTimeWithTheExactAnswer) {
+  const std::pair<const char*, Mesh> meshes[] = {
+      {"identical", make_repeated(100'000, {Eigen::Vector3d(-1, -1, 0), Eigen::Vector3d(1, -1, 0), Eigen::Vector3d(0, 1, 0)})},
+      {"one point", make_repeated(100'000, {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(0, 0, 0)})},
+      {"collinear", make_repeated(100'000, {Eigen::Vector3d(-1, 0, 0), Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(1, 0, 0)})},
+  };
+  for (const auto& [name, mesh] : meshes) {
+    Scene scene;
+    scene.camera = make_camera({0, 0, 3}, {0, 0, -1}, {0, 1, 0}, 1, 1.6, 0.9);
+    scene.objects.push_back(mesh);
+    const Images images = render(scene, RenderOptions{16, 9, {true, false, true}});
+    // Identical triangles: the first one wins every hit; the other two have no area.
+    const bool expect_hits = std::string(name) == "identical";
+    const std::size_t centre = 4 * 16 + 8;
+    EXPECT_EQ(images.id.pixels[3 * centre] != 0, expect_hits) << name;
+    const auto hit = first_hit(scene, viewing_ray(scene.camera, 4, 8, 16, 9), 1);
+    EXPECT_EQ(hit.has_value(), expect_hits) << name;
+    if (hit) EXPECT_EQ(hit->triangle, 0) << name;
+  }
+}
+
+}  // namespace
+}  // namespace raycast
