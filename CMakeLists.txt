@@ -10,6 +10,7 @@ endif()
 
 option(RAYCAST_BUILD_TESTS "Build the tests" ${PROJECT_IS_TOP_LEVEL})
 option(RAYCAST_WARNINGS_AS_ERRORS "Treat warnings as errors" OFF)
+option(RAYCAST_BUILD_BENCH "Build the benchmark (raycast_bench; Embree 3 columns when found)" ${PROJECT_IS_TOP_LEVEL})
 option(RAYCAST_BUILD_FUZZERS "Build the libFuzzer targets (needs clang)" OFF)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
@@ -32,6 +33,12 @@ if(RAYCAST_WARNINGS_AS_ERRORS)
 endif()
 
 add_library(raycast
+  src/bvh_build.cpp
+  src/bvh_collapse.cpp
+  src/bvh_refs.cpp
+  src/bvh_sah.cpp
+  src/bvh_traverse.cpp
+  src/bvh_traverse_generic.cpp
   src/camera.cpp
   src/error.cpp
   src/first_hit.cpp
@@ -50,6 +57,13 @@ add_library(raycast
   src/triangle.cpp
 )
 add_library(raycast::raycast ALIAS raycast)
+# The AVX2 traversal kernel: only its own file is built for AVX2, and it is called
+# only when the CPU reports AVX2 at run time, so the library runs on any x86-64.
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
+  target_sources(raycast PRIVATE src/bvh_traverse_avx2.cpp)
+  set_source_files_properties(src/bvh_traverse_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
+  target_compile_definitions(raycast PRIVATE RAYCAST_HAVE_AVX2_KERNEL)
+endif()
 target_include_directories(raycast PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:include>)
@@ -84,6 +98,18 @@ install(DIRECTORY include/raycast DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(FILES ${RAYCAST_SCENE_DIR}/default.json ${RAYCAST_SCENE_DIR}/torus-knot.stl
         DESTINATION ${CMAKE_INSTALL_DATADIR}/raycast/scenes)
 install(EXPORT raycastTargets NAMESPACE raycast:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/raycast)
+
+# The benchmark: Embree 3 is linked here only, as a comparison backend.
+if(RAYCAST_BUILD_BENCH)
+  find_package(embree 3 QUIET)
+  if(embree_FOUND)
+    add_executable(raycast_bench bench/raycast_bench.cpp bench/embree_backend.cpp)
+    target_link_libraries(raycast_bench PRIVATE raycast embree CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb)
+    target_compile_options(raycast_bench PRIVATE ${RAYCAST_COMPILE_OPTIONS})
+  else()
+    message(STATUS "Embree 3 not found: raycast_bench is not built")
+  endif()
+endif()
 
 if(RAYCAST_BUILD_TESTS)
   enable_testing()

@@ -2,10 +2,12 @@
 // calls the library, and turns errors into one line on stderr and an exit code:
 // 0 success, 1 bad scene, mesh or output, 2 bad command line.
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -14,6 +16,7 @@
 #include <tbb/global_control.h>
 #include <tbb/task_arena.h>
 
+#include "raycast/bvh.h"
 #include "raycast/error.h"
 #include "raycast/image_io.h"
 #include "raycast/render.h"
@@ -38,6 +41,8 @@ struct RenderParams {
   std::vector<std::string> passes{"id", "depth", "normal"};
   bool stats = false;
   int threads = 0;  // 0: every core
+  std::string accelerator = "bvh";
+  int repeat = 1;  // renders; the reported render_ms is their median
   long long max_pixels = raycast::default_max_pixels;
   long long max_triangles = raycast::LoadLimits{}.max_triangles;
   long long max_mesh_bytes = raycast::LoadLimits{}.max_mesh_bytes;
@@ -97,9 +102,25 @@ int run_render(const RenderParams& params) {
     throw raycast::InputError(folder.string(), "", "cannot create the output folder" +
                                                        (error ? " (" + error.message() + ")" : std::string(" (a file is in the way)")));
 
-  const auto render_start = Clock::now();
-  const raycast::Images images = raycast::render(scene, options);
-  const double render_ms = milliseconds_since(render_start);
+  // The BVH is built once; each repeat renders again and the median time is reported.
+  options.accelerator = params.accelerator == "exhaustive" ? raycast::Accelerator::exhaustive
+                                                           : raycast::Accelerator::bvh;
+  raycast::Images images;
+  double build_ms = 0;
+  std::vector<double> render_times;
+  std::optional<raycast::SceneBvh> bvh;
+  if (options.accelerator == raycast::Accelerator::bvh) {
+    const auto build_start = Clock::now();
+    bvh = raycast::build_scene_bvh(scene);
+    build_ms = milliseconds_since(build_start);
+  }
+  for (int k = 0; k < params.repeat; ++k) {
+    const auto render_start = Clock::now();
+    images = bvh ? raycast::render(scene, *bvh, options) : raycast::render(scene, options);
+    render_times.push_back(milliseconds_since(render_start));
+  }
+  std::sort(render_times.begin(), render_times.end());
+  const double render_ms = render_times[render_times.size() / 2];
 
   const std::string extension = "." + params.format;
   std::vector<raycast::ImageFile> files;
@@ -116,10 +137,12 @@ int run_render(const RenderParams& params) {
         {"objects", scene.objects.size()},
         {"triangles", raycast::count_triangles(scene)},
         {"load_ms", load_ms},
-        {"build_ms", 0.0},
+        {"build_ms", build_ms},
         {"render_ms", render_ms},
         {"mrays_per_s", render_ms > 0 ? pixels / (render_ms * 1e3) : 0.0},
         {"threads", threads},
+        {"accelerator", params.accelerator},
+        {"repeat", params.repeat},
     };
     std::cout << stats.dump() << std::endl;
   }
@@ -149,6 +172,11 @@ int main(int argc, char** argv) {
   render->add_flag("--stats", params.stats, "Print one JSON line of statistics to stdout");
   render->add_option("--threads", params.threads, "Worker threads (default: every core)")
       ->check(CLI::PositiveNumber);
+  render->add_option("--accelerator", params.accelerator,
+                     "First-hit search: bvh (fast) or exhaustive (reference); same images")
+      ->check(CLI::IsMember({"bvh", "exhaustive"}))->capture_default_str();
+  render->add_option("--repeat", params.repeat, "Render this many times; --stats reports the median")
+      ->check(CLI::PositiveNumber)->capture_default_str();
   render->add_option("--max-pixels", params.max_pixels, "Refuse images with more pixels than this")
       ->check(CLI::PositiveNumber)->capture_default_str();
   render->add_option("--max-triangles", params.max_triangles, "Refuse meshes with more triangles than this")

@@ -1,6 +1,7 @@
 #include "raycast/render.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -8,6 +9,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include "raycast/bvh.h"
 #include "raycast/first_hit.h"
 
 namespace raycast {
@@ -48,7 +50,12 @@ std::array<std::uint8_t, 3> normal_colour(const Eigen::Vector3d& normal) {
           to_byte(normal.z() / 2 + 0.5)};
 }
 
-Images render(const Scene& scene, const RenderOptions& options) {
+namespace {
+
+// Casts every pixel's viewing ray and fills the images. first_hits_of(rays, n, hits)
+// finds the first hits of n <= 4 neighbouring rays (a 2 x 2 block of pixels).
+template <typename FirstHits>
+Images render_with(const Scene& scene, const RenderOptions& options, const FirstHits& first_hits_of) {
   const int width = options.width, height = options.height;
   if (width <= 0 || height <= 0) throw std::invalid_argument("image size must be positive");
 
@@ -58,23 +65,81 @@ Images render(const Scene& scene, const RenderOptions& options) {
   if (options.passes.normal) images.normal = make_image(width, height, 3);
 
   // Each pixel is written by exactly one task, so the images do not depend on how
-  // the rows are shared among threads.
-  tbb::parallel_for(tbb::blocked_range<int>(0, height), [&](const tbb::blocked_range<int>& rows) {
-    for (int i = rows.begin(); i != rows.end(); ++i) {
-      for (int j = 0; j < width; ++j) {
-        const Ray ray = viewing_ray(scene.camera, i, j, width, height);
-        const auto hit = first_hit(scene, ray, 1.0);
-        if (!hit) continue;  // background stays black
-        const std::size_t pixel = static_cast<std::size_t>(i) * width + j;
-        if (options.passes.id) std::ranges::copy(id_colour(hit->object), &images.id.pixels[3 * pixel]);
-        if (options.passes.depth)
-          images.depth.pixels[pixel] = depth_grey(scene.camera.focal_length, hit->t, ray.direction);
-        if (options.passes.normal)
-          std::ranges::copy(normal_colour(hit->normal), &images.normal.pixels[3 * pixel]);
+  // the work is shared among threads. Pixels go in 2 x 2 blocks (bands of two
+  // rows): neighbouring rays, which the BVH traces together.
+  const int bands = (height + 1) / 2;
+  tbb::parallel_for(tbb::blocked_range<int>(0, bands), [&](const tbb::blocked_range<int>& range) {
+    for (int band = range.begin(); band != range.end(); ++band) {
+      for (int j0 = 0; j0 < width; j0 += 2) {
+        std::array<Ray, 4> rays;
+        std::array<std::size_t, 4> pixels;
+        std::array<std::optional<Hit>, 4> hits;
+        int n = 0;
+        for (int i = 2 * band; i < std::min(2 * band + 2, height); ++i)
+          for (int j = j0; j < std::min(j0 + 2, width); ++j) {
+            rays[n] = viewing_ray(scene.camera, i, j, width, height);
+            pixels[n++] = static_cast<std::size_t>(i) * width + j;
+          }
+        first_hits_of(rays, n, hits);
+        for (int k = 0; k < n; ++k) {
+          const std::optional<Hit>& hit = hits[k];
+          if (!hit) continue;  // background stays black
+          const std::size_t pixel = pixels[k];
+          if (options.passes.id) std::ranges::copy(id_colour(hit->object), &images.id.pixels[3 * pixel]);
+          if (options.passes.depth)
+            images.depth.pixels[pixel] = depth_grey(scene.camera.focal_length, hit->t, rays[k].direction);
+          if (options.passes.normal)
+            std::ranges::copy(normal_colour(hit->normal), &images.normal.pixels[3 * pixel]);
+        }
       }
     }
   });
   return images;
+}
+
+double milliseconds_since(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+}
+
+}  // namespace
+
+Images render(const Scene& scene, const SceneBvh& bvh, const RenderOptions& options) {
+  // Four neighbouring pixels go through the tree together (same answers, fewer fetches).
+  return render_with(scene, options, [&](const std::array<Ray, 4>& rays, int n, std::array<std::optional<Hit>, 4>& hits) {
+    std::array<std::optional<PreliminaryHit>, 4> found;
+    if (n == 4) {
+      found = intersect_scene_bvh4(bvh, rays, 1.0);
+    } else {
+      for (int k = 0; k < n; ++k) found[k] = intersect_scene_bvh(bvh, rays[k], 1.0);
+    }
+    for (int k = 0; k < n; ++k)
+      if (found[k]) hits[k] = complete_hit(scene, rays[k], *found[k]);
+  });
+}
+
+Images render(const Scene& scene, const RenderOptions& options, RenderStats& stats) {
+  if (options.width <= 0 || options.height <= 0) throw std::invalid_argument("image size must be positive");
+  stats = {};
+  if (options.accelerator == Accelerator::exhaustive) {
+    const auto start = std::chrono::steady_clock::now();
+    Images images = render_with(scene, options, [&](const std::array<Ray, 4>& rays, int n, std::array<std::optional<Hit>, 4>& hits) {
+      for (int k = 0; k < n; ++k) hits[k] = first_hit(scene, rays[k], 1.0);
+    });
+    stats.render_ms = milliseconds_since(start);
+    return images;
+  }
+  const auto build_start = std::chrono::steady_clock::now();
+  const SceneBvh bvh = build_scene_bvh(scene);
+  stats.build_ms = milliseconds_since(build_start);
+  const auto render_start = std::chrono::steady_clock::now();
+  Images images = render(scene, bvh, options);
+  stats.render_ms = milliseconds_since(render_start);
+  return images;
+}
+
+Images render(const Scene& scene, const RenderOptions& options) {
+  RenderStats stats;
+  return render(scene, options, stats);
 }
 
 }  // namespace raycast

@@ -2,6 +2,7 @@ find_package(GTest REQUIRED)
 include(GoogleTest)
 
 add_executable(raycast_tests
+  bvh_test.cpp
   camera_test.cpp
   cli_test.cpp
   first_hit_test.cpp
@@ -19,7 +20,7 @@ add_executable(raycast_tests
   watertight_test.cpp
 )
 target_compile_options(raycast_tests PRIVATE ${RAYCAST_COMPILE_OPTIONS})
-target_link_libraries(raycast_tests PRIVATE raycast GTest::gtest_main PkgConfig::STB TBB::tbb)
+target_link_libraries(raycast_tests PRIVATE raycast GTest::gtest_main PkgConfig::STB TBB::tbb nlohmann_json::nlohmann_json)
 target_compile_definitions(raycast_tests PRIVATE
   RAYCAST_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
   RAYCAST_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

@@ -119,7 +119,9 @@ TEST(DegenerateMeshes, RenderInBoundedTimeWithTheExactAnswer) {
     EXPECT_EQ(images.id.pixels[3 * centre] != 0, expect_hits) << name;
     const auto hit = first_hit(scene, viewing_ray(scene.camera, 4, 8, 16, 9), 1);
     EXPECT_EQ(hit.has_value(), expect_hits) << name;
-    if (hit) EXPECT_EQ(hit->triangle, 0) << name;
+    if (hit) {
+      EXPECT_EQ(hit->triangle, 0) << name;
+    }
   }
 }
 

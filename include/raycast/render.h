@@ -32,12 +32,27 @@ struct Images {
   Image normal;
 };
 
+// Which first-hit search render() uses; both give the same images, bit for bit.
+enum class Accelerator {
+  bvh,         // the fast path: build_scene_bvh once, then intersect_scene_bvh per pixel
+  exhaustive,  // the exact reference path: first_hit over every object
+};
+
 // How to render.
 struct RenderOptions {
   int width = 640;
   int height = 360;
   Passes passes;
+  Accelerator accelerator = Accelerator::bvh;
 };
+
+// Where the time of one render() went.
+struct RenderStats {
+  double build_ms = 0;   // building the acceleration structure (0 for exhaustive)
+  double render_ms = 0;  // casting the rays and writing the pixels
+};
+
+struct SceneBvh;
 
 // The id colour of object index k: colour_map[k mod 9].
 std::array<std::uint8_t, 3> id_colour(int object);
@@ -55,5 +70,12 @@ inline constexpr long long default_max_pixels = 1LL << 28;
 // written into the images asked for (black where nothing is hit). Rows are cast in
 // parallel; the result does not depend on the number of threads.
 Images render(const Scene& scene, const RenderOptions& options);
+
+// The same, also reporting the build and render times.
+Images render(const Scene& scene, const RenderOptions& options, RenderStats& stats);
+
+// The same with a BVH already built for this scene (options.accelerator is ignored),
+// so that repeated renders of one scene build it once.
+Images render(const Scene& scene, const SceneBvh& bvh, const RenderOptions& options);
 
 }  // namespace raycast

@@ -1,0 +1,99 @@
+#pragma once
+// The fast path: an 8-wide bounding volume hierarchy over a scene's bounded
+// primitives (mesh triangles, triangle objects, spheres), with planes beside it.
+// It answers first-hit queries exactly as first_hit() does, bit for bit: float
+// boxes only decide where to look (conservatively), and every candidate is
+// tested with the exact double-precision test of the reference path.
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+#include "raycast/first_hit.h"
+#include "raycast/plane.h"
+#include "raycast/ray.h"
+#include "raycast/scene.h"
+
+namespace raycast {
+
+// The number of children of a BVH node.
+inline constexpr int bvh_width = 8;
+
+// One node: the float boxes of up to 8 children in structure-of-arrays layout
+// (one SIMD load per bound), each rounded outward so that it encloses its
+// primitives, and what each child is.
+struct alignas(64) BvhNode {
+  float lower_x[bvh_width], upper_x[bvh_width];
+  float lower_y[bvh_width], upper_y[bvh_width];
+  float lower_z[bvh_width], upper_z[bvh_width];
+  std::int32_t child[bvh_width];   // inner child: node index; leaf: first packet
+  std::uint32_t count[bvh_width];  // 0 for an inner child (or an empty slot), else the leaf's packets
+                                   // (| leaf_has_spheres)
+};
+
+// A bounded primitive with the double data its exact test reads.
+struct BvhPrimitive {
+  double a[3], b[3], c[3];  // triangle corners; for a sphere a is the centre and b[0] the radius
+  std::int32_t object;      // index into Scene::objects
+  std::int32_t triangle;    // mesh triangle index, -1 for a triangle object, sphere_marker for a sphere
+};
+
+// BvhPrimitive::triangle of a sphere.
+inline constexpr std::int32_t sphere_marker = -2;
+
+// The number of primitives in a BvhPacket.
+inline constexpr int bvh_packet_width = 4;
+
+// Up to four primitives of one leaf, in structure-of-arrays layout so that one
+// 4-wide double SIMD test evaluates the exact triangle test on all of them.
+// Unused lanes hold a triangle with three equal corners, which no ray hits.
+struct alignas(32) BvhPacket {
+  double a[3][bvh_packet_width], b[3][bvh_packet_width], c[3][bvh_packet_width];  // [axis][lane]
+  std::int32_t object[bvh_packet_width];    // -1 in unused lanes
+  std::int32_t triangle[bvh_packet_width];  // as BvhPrimitive::triangle
+};
+
+// BvhNode::count of a leaf: its packets, with this bit set when one of them holds a sphere.
+inline constexpr std::uint32_t leaf_has_spheres = 1u << 31;
+
+// A plane object, tested beside the tree because it has no box.
+struct BvhPlane {
+  Plane plane;
+  std::int32_t object;
+};
+
+// The acceleration structure of one scene.
+struct SceneBvh {
+  std::vector<BvhNode> nodes;             // nodes[0] is the root; empty when nothing is bounded
+  std::vector<BvhPacket> packets;         // the tree's primitives, in leaf order
+  std::size_t primitive_count = 0;        // boxed primitives in the packets
+  std::vector<BvhPlane> planes;           // unbounded primitives, tested for every ray
+  std::vector<BvhPrimitive> loose;        // bounded primitives tested for every ray (non-finite data)
+  double extent = 0;            // largest |coordinate| of any boxed primitive
+  double min_sphere_radius = 0; // smallest boxed sphere radius, 0 when there is none
+  int max_depth = 0;            // levels of nodes, which bounds the traversal stack
+};
+
+// Builds the BVH of a scene with a parallel binned-SAH build (oneTBB). Triangles
+// with two identical corners are left out: the exact test can never hit them.
+SceneBvh build_scene_bvh(const Scene& scene);
+
+// The nearest hit with t >= min_t, exactly what first_hit(scene, ray, min_t)
+// finds before its normal: same object, triangle and t bits, same tie rule
+// (the smallest (t, object, triangle)). Complete it with complete_hit().
+std::optional<PreliminaryHit> intersect_scene_bvh(const SceneBvh& bvh, const Ray& ray,
+                                                  double min_t);
+
+// The first hits of four rays at once, each exactly what intersect_scene_bvh
+// returns for it; faster when the rays are coherent (neighbouring pixels), since
+// the bundle fetches each node once and tests it for all four.
+std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh& bvh,
+                                                                   const std::array<Ray, 4>& rays,
+                                                                   double min_t);
+
+// Bytes held by the acceleration structure (nodes, primitives, lists).
+std::size_t bvh_memory_bytes(const SceneBvh& bvh);
+
+}  // namespace raycast

@@ -1,0 +1,122 @@
+// Building the scene BVH: primitive references (bvh_refs.cpp), a parallel
+// binned-SAH binary tree (bvh_sah.cpp), collapsed into 8-wide nodes whose leaves
+// hold packets of primitives in leaf order (bvh_collapse.cpp).
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
+#include <vector>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
+
+#include "bvh_build_parts.h"
+
+namespace raycast {
+
+using namespace detail;
+
+namespace {
+
+bool all_finite_centre(const Sphere& sphere) {
+  return std::isfinite(sphere.center[0]) && std::isfinite(sphere.center[1]) && std::isfinite(sphere.center[2]);
+}
+
+}  // namespace
+
+SceneBvh build_scene_bvh(const Scene& scene) {
+  SceneBvh bvh;
+  std::vector<PrimitiveRef> refs = make_refs(scene, bvh);
+  bvh.primitive_count = refs.size();
+
+  // The scene's extent sets the box padding that absorbs the exact tests'
+  // rounding (see bvh_traverse.cpp for the error budget).
+  const double extent = tbb::parallel_reduce(
+      tbb::blocked_range<std::size_t>(0, refs.size(), 16384), 0.0,
+      [&](const tbb::blocked_range<std::size_t>& range, double largest) {
+        for (std::size_t k = range.begin(); k != range.end(); ++k)
+          for (int axis = 0; axis < 3; ++axis)
+            largest = std::max({largest, std::abs(static_cast<double>(refs[k].box.lower[axis])),
+                                std::abs(static_cast<double>(refs[k].box.upper[axis]))});
+        return largest;
+      },
+      [](double x, double y) { return std::max(x, y); });
+  double min_radius = std::numeric_limits<double>::infinity();
+  for (const Object& object : scene.objects)
+    if (const auto* sphere = std::get_if<Sphere>(&object))
+      if (std::isfinite(sphere->radius) && all_finite_centre(*sphere)) min_radius = std::min(min_radius, sphere->radius);
+  bvh.extent = extent;
+  bvh.min_sphere_radius = std::isfinite(min_radius) ? min_radius : 0;
+  if (refs.empty()) return bvh;
+  const double pad = std::ldexp(extent, -18);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, refs.size(), 16384),
+                    [&](const tbb::blocked_range<std::size_t>& range) {
+                      for (std::size_t k = range.begin(); k != range.end(); ++k)
+                        for (int axis = 0; axis < 3; ++axis) {
+                          Box& box = refs[k].box;
+                          box.lower[axis] = round_down(static_cast<double>(box.lower[axis]) - pad);
+                          box.upper[axis] = round_up(static_cast<double>(box.upper[axis]) + pad);
+                        }
+                    });
+
+  std::vector<LeafRecord> leaves;
+  {
+    const BuildNodes binary = build_binary_tree(refs);
+    int max_depth = 0;
+    bvh.nodes = collapse(binary.get(), max_depth, leaves);
+    bvh.max_depth = max_depth;
+  }
+
+  // Keep only which primitive each reference is, so that the packets need not
+  // share the peak of memory with the boxes.
+  struct PrimitiveId {
+    std::int32_t object, triangle;
+  };
+  std::vector<PrimitiveId> ids(refs.size());
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, refs.size(), 16384),
+                    [&](const tbb::blocked_range<std::size_t>& range) {
+                      for (std::size_t k = range.begin(); k != range.end(); ++k)
+                        ids[k] = {refs[k].object, refs[k].triangle};
+                    });
+  std::vector<PrimitiveRef>().swap(refs);  // (refs = {} would keep the capacity)
+#ifdef __GLIBC__
+  // Hand the freed build memory back to the system before the packets are
+  // allocated, so the two never count together in the peak resident memory.
+  malloc_trim(0);
+#endif
+
+  // Fill the packets leaf by leaf, in parallel; unused lanes keep three equal
+  // (zero) corners, which no ray can hit.
+  std::size_t packet_count = 0;
+  for (const LeafRecord& leaf : leaves) packet_count += static_cast<std::size_t>(packet_cost(leaf.ref_count));
+  bvh.packets.assign(packet_count, BvhPacket{});
+  for (BvhPacket& packet : bvh.packets)
+    for (int lane = 0; lane < bvh_packet_width; ++lane) packet.object[lane] = -1, packet.triangle[lane] = -1;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size(), 1024),
+                    [&](const tbb::blocked_range<std::size_t>& range) {
+                      for (std::size_t l = range.begin(); l != range.end(); ++l) {
+                        const LeafRecord& leaf = leaves[l];
+                        bool spheres = false;
+                        for (int k = 0; k < leaf.ref_count; ++k) {
+                          const PrimitiveId& id = ids[leaf.first_ref + k];
+                          spheres = spheres || id.triangle == sphere_marker;
+                          set_lane(bvh.packets[leaf.first_packet + k / bvh_packet_width], k % bvh_packet_width,
+                                   primitive_at(scene, id.object, id.triangle));
+                        }
+                        if (spheres) bvh.nodes[leaf.node].count[leaf.slot] |= leaf_has_spheres;
+                      }
+                    });
+  return bvh;
+}
+
+std::size_t bvh_memory_bytes(const SceneBvh& bvh) {
+  return bvh.nodes.capacity() * sizeof(BvhNode) +
+         bvh.packets.capacity() * sizeof(BvhPacket) +
+         bvh.planes.capacity() * sizeof(BvhPlane) + bvh.loose.capacity() * sizeof(BvhPrimitive);
+}
+
+}  // namespace raycast

@@ -1,0 +1,116 @@
+#pragma once
+// The pieces of the BVH build shared by its files (private to the library):
+// bvh_refs.cpp (primitive references), bvh_sah.cpp (binned-SAH binary tree),
+// bvh_collapse.cpp (8-wide nodes and packets), bvh_build.cpp (the whole build).
+
+#include <algorithm>
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <limits>
+#include <memory>
+#include <vector>
+
+#include "raycast/bvh.h"
+
+namespace raycast::detail {
+
+inline constexpr float build_infinity = std::numeric_limits<float>::infinity();
+
+// Leaf cost of n primitives: the packet tests they take.
+inline float packet_cost(int n) { return static_cast<float>((n + bvh_packet_width - 1) / bvh_packet_width); }
+
+// An axis-aligned float box.
+struct Box {
+  std::array<float, 3> lower{build_infinity, build_infinity, build_infinity};
+  std::array<float, 3> upper{-build_infinity, -build_infinity, -build_infinity};
+
+  void grow(const Box& other) {
+    for (int k = 0; k < 3; ++k) {
+      lower[k] = std::min(lower[k], other.lower[k]);
+      upper[k] = std::max(upper[k], other.upper[k]);
+    }
+  }
+  void grow(const std::array<float, 3>& point) {
+    for (int k = 0; k < 3; ++k) {
+      lower[k] = std::min(lower[k], point[k]);
+      upper[k] = std::max(upper[k], point[k]);
+    }
+  }
+  // Half the surface area, or 0 for an empty box.
+  float half_area() const {
+    const float dx = upper[0] - lower[0], dy = upper[1] - lower[1], dz = upper[2] - lower[2];
+    if (!(dx >= 0)) return 0;
+    return dx * dy + dy * dz + dz * dx;
+  }
+};
+
+// A primitive during the build: its box and where it is in the scene.
+struct PrimitiveRef {
+  Box box;
+  std::int32_t object;    // -1: dropped (never hit); loose_code(object): non-finite, tested for every ray
+  std::int32_t triangle;  // as BvhPrimitive::triangle
+
+  std::array<float, 3> centroid() const {
+    return {0.5f * (box.lower[0] + box.upper[0]), 0.5f * (box.lower[1] + box.upper[1]),
+            0.5f * (box.lower[2] + box.upper[2])};
+  }
+};
+// PrimitiveRef::object of a loose primitive of this object (and back: the same map).
+inline constexpr std::int32_t loose_code(std::int32_t object) { return -2 - object; }
+
+// A binary node during the build: a leaf when count > 0.
+struct BuildNode {
+  Box box;
+  std::int32_t left = -1, right = -1;
+  std::int32_t first = 0, count = 0;
+};
+
+// The largest float <= x and the smallest float >= x.
+inline float round_down(double x) {
+  float f = static_cast<float>(x);
+  if (static_cast<double>(f) > x) f = std::nextafter(f, -build_infinity);
+  return f;
+}
+inline float round_up(double x) {
+  float f = static_cast<float>(x);
+  if (static_cast<double>(f) < x) f = std::nextafter(f, build_infinity);
+  return f;
+}
+
+// A leaf of the wide tree: its references and where its packets go.
+struct LeafRecord {
+  std::int32_t first_ref, ref_count, first_packet;
+  std::int32_t node, slot;
+};
+
+// The exact-test data of one bounded primitive of the scene.
+BvhPrimitive primitive_at(const Scene& scene, std::int32_t object, std::int32_t triangle);
+
+// References to the scene's bounded primitives in object order (mesh triangles
+// in index order), boxes rounded outward but not yet padded; planes go to
+// bvh.planes, non-finite primitives to bvh.loose, never-hit triangles nowhere.
+std::vector<PrimitiveRef> make_refs(const Scene& scene, SceneBvh& bvh);
+
+// Frees the nodes of a binary tree (allocated, not all constructed).
+struct BuildNodesDeleter {
+  std::size_t capacity;
+  void operator()(BuildNode* nodes) const { std::allocator<BuildNode>().deallocate(nodes, capacity); }
+};
+
+// The nodes of a binary tree; node 0 is the root.
+using BuildNodes = std::unique_ptr<BuildNode[], BuildNodesDeleter>;
+
+// Builds the binary tree over refs with a parallel binned SAH, reordering refs
+// so that every leaf is a contiguous range of them.
+BuildNodes build_binary_tree(std::vector<PrimitiveRef>& refs);
+
+// Collapses the binary tree into 8-wide nodes: each wide node takes its binary
+// node's children and keeps opening the largest inner one until it has 8.
+// Leaves get consecutive packet ranges, listed in leaves to be filled later.
+std::vector<BvhNode> collapse(const BuildNode* binary, int& max_depth, std::vector<LeafRecord>& leaves);
+
+// Writes one primitive into a packet lane.
+void set_lane(BvhPacket& packet, int lane, const BvhPrimitive& p);
+
+}  // namespace raycast::detail

@@ -1,0 +1,91 @@
+// The wide tree of the build: the binary tree collapsed into 8-wide nodes, and
+// the packets its leaves point to.
+
+#include <algorithm>
+#include <vector>
+
+#include "bvh_build_parts.h"
+
+namespace raycast::detail {
+
+// Collapses the binary tree into 8-wide nodes: each wide node takes its binary
+// node's children and keeps opening the largest inner one until it has 8.
+// Leaves get consecutive packet ranges, filled later.
+std::vector<BvhNode> collapse(const BuildNode* binary, int& max_depth,
+                              std::vector<LeafRecord>& leaves) {
+  std::vector<BvhNode> wide;
+  max_depth = 0;
+  struct Pending {
+    int binary, wide, depth;
+  };
+  std::vector<Pending> stack;
+  wide.emplace_back();
+  stack.push_back({0, 0, 1});
+  std::int32_t packets = 0;
+  while (!stack.empty()) {
+    const Pending pending = stack.back();
+    stack.pop_back();
+    max_depth = std::max(max_depth, pending.depth);
+
+    std::vector<int> children;
+    if (binary[pending.binary].count > 0) {
+      children.push_back(pending.binary);  // a root that is a leaf
+    } else {
+      children = {binary[pending.binary].left, binary[pending.binary].right};
+      while (children.size() < bvh_width) {
+        int widest = -1;
+        float widest_area = -1;
+        for (std::size_t k = 0; k < children.size(); ++k) {
+          const BuildNode& child = binary[children[k]];
+          if (child.count == 0 && child.box.half_area() > widest_area)
+            widest = static_cast<int>(k), widest_area = child.box.half_area();
+        }
+        if (widest < 0) break;
+        const BuildNode& opened = binary[children[widest]];
+        children[widest] = opened.left;
+        children.push_back(opened.right);
+      }
+    }
+
+    BvhNode node;
+    for (int slot = 0; slot < bvh_width; ++slot) {
+      node.lower_x[slot] = node.lower_y[slot] = node.lower_z[slot] = build_infinity;
+      node.upper_x[slot] = node.upper_y[slot] = node.upper_z[slot] = -build_infinity;
+      node.child[slot] = 0;
+      node.count[slot] = 0;
+    }
+    for (std::size_t slot = 0; slot < children.size(); ++slot) {
+      const BuildNode& child = binary[children[slot]];
+      node.lower_x[slot] = child.box.lower[0], node.upper_x[slot] = child.box.upper[0];
+      node.lower_y[slot] = child.box.lower[1], node.upper_y[slot] = child.box.upper[1];
+      node.lower_z[slot] = child.box.lower[2], node.upper_z[slot] = child.box.upper[2];
+      if (child.count > 0) {
+        const auto packet_count = static_cast<std::int32_t>(packet_cost(child.count));
+        node.child[slot] = packets;
+        node.count[slot] = static_cast<std::uint32_t>(packet_count);
+        leaves.push_back({child.first, child.count, packets, pending.wide, static_cast<std::int32_t>(slot)});
+        packets += packet_count;
+      } else {
+        node.child[slot] = static_cast<std::int32_t>(wide.size());
+        wide.emplace_back();
+        stack.push_back({children[slot], node.child[slot], pending.depth + 1});
+      }
+    }
+    wide[pending.wide] = node;
+  }
+  wide.shrink_to_fit();
+  return wide;
+}
+
+// Writes one primitive into a packet lane.
+void set_lane(BvhPacket& packet, int lane, const BvhPrimitive& p) {
+  for (int axis = 0; axis < 3; ++axis) {
+    packet.a[axis][lane] = p.a[axis];
+    packet.b[axis][lane] = p.b[axis];
+    packet.c[axis][lane] = p.c[axis];
+  }
+  packet.object[lane] = p.object;
+  packet.triangle[lane] = p.triangle;
+}
+
+}  // namespace raycast::detail

@@ -1,0 +1,179 @@
+#pragma once
+// The exact leaf tests of the fast path (private to the library).
+//
+// leaf_triangle_t is intersect_triangle (src/triangle.cpp) with the
+// per-ray part (axis choice and shear constants) hoisted out: every remaining
+// operation is the same double operation, on the same operands, in the same
+// order, and the build forbids FMA contraction, so the result is the same bits.
+// tests/bvh_test.cpp checks this on random and adversarial inputs.
+
+#include <bit>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <optional>
+#include <utility>
+
+#include "raycast/bvh.h"
+#include "raycast/sphere.h"
+
+namespace raycast::detail {
+
+// The ray-dependent constants of the watertight triangle test.
+struct TriangleRay {
+  double origin[3];
+  int kx, ky, kz;
+  double shear_x, shear_y, shear_z;
+  bool parallel;  // d[kz] == 0: the direction is zero and no triangle is hit
+};
+
+// The search state of one ray: the best hit so far and, for the float traversal,
+// its t scaled to box space and rounded up with the slack (see bvh_traverse.cpp).
+// Plain fields rather than std::optional keep the hot loop in registers.
+struct Search {
+  bool found = false;
+  double best_t = 0;
+  int best_object = -1;
+  int best_triangle = -1;
+  float best_threshold = std::numeric_limits<float>::infinity();
+  double threshold_scale = 1;  // t_scale * (1 + 2 slack)
+};
+
+// Internal linkage for the functions: this header is compiled into kernels built
+// for different instruction sets, whose inline copies must never be merged by the linker.
+namespace {
+
+
+// Axis choice and shear exactly as intersect_triangle computes them, written in
+// place (building a copy and moving it costs store-forwarding stalls per ray).
+inline void make_triangle_ray(const Ray& ray, TriangleRay& r) {
+  const Eigen::Vector3d& d = ray.direction;
+  for (int k = 0; k < 3; ++k) r.origin[k] = ray.origin[k];
+  int kz = 0;
+  if (std::abs(d[1]) > std::abs(d[kz])) kz = 1;
+  if (std::abs(d[2]) > std::abs(d[kz])) kz = 2;
+  r.parallel = d[kz] == 0;
+  int kx = kz == 2 ? 0 : kz + 1;
+  int ky = kx == 2 ? 0 : kx + 1;
+  if (d[kz] < 0) std::swap(kx, ky);
+  r.kx = kx, r.ky = ky, r.kz = kz;
+  r.shear_x = d[kx] / d[kz];
+  r.shear_y = d[ky] / d[kz];
+  r.shear_z = 1.0 / d[kz];
+}
+
+// The same, returned by value (for tests).
+inline TriangleRay make_triangle_ray(const Ray& ray) {
+  TriangleRay r;
+  make_triangle_ray(ray, r);
+  return r;
+}
+
+// The watertight test of one triangle, as intersect_triangle, before the min_t
+// check: its t, or NaN where intersect_triangle rejects the triangle outright.
+// (NaN never passes t >= min_t, so the caller's check completes the reference test.)
+inline double leaf_triangle_t(const double a[3], const double b[3], const double c[3], const TriangleRay& r) {
+  constexpr double miss = std::numeric_limits<double>::quiet_NaN();
+  if (r.parallel) return miss;
+  const int kx = r.kx, ky = r.ky, kz = r.kz;
+  const double a_kx = a[kx] - r.origin[kx], a_ky = a[ky] - r.origin[ky], a_kz = a[kz] - r.origin[kz];
+  const double b_kx = b[kx] - r.origin[kx], b_ky = b[ky] - r.origin[ky], b_kz = b[kz] - r.origin[kz];
+  const double c_kx = c[kx] - r.origin[kx], c_ky = c[ky] - r.origin[ky], c_kz = c[kz] - r.origin[kz];
+  const double ax = a_kx - r.shear_x * a_kz;
+  const double ay = a_ky - r.shear_y * a_kz;
+  const double bx = b_kx - r.shear_x * b_kz;
+  const double by = b_ky - r.shear_y * b_kz;
+  const double cx = c_kx - r.shear_x * c_kz;
+  const double cy = c_ky - r.shear_y * c_kz;
+  const double u = cx * by - cy * bx;
+  const double v = ax * cy - ay * cx;
+  const double w = bx * ay - by * ax;
+  // The reference's (u < 0 || v < 0 || w < 0) && (u > 0 || v > 0 || w > 0) and
+  // determinant == 0 rejections, evaluated without branches (same truth values).
+  const bool negative = (u < 0) | (v < 0) | (w < 0);
+  const bool positive = (u > 0) | (v > 0) | (w > 0);
+  const double determinant = u + v + w;
+  const double t_scaled = u * (r.shear_z * a_kz) + v * (r.shear_z * b_kz) + w * (r.shear_z * c_kz);
+  const double t = t_scaled / determinant;
+  return ((negative & positive) | (determinant == 0)) ? miss : t;
+}
+
+// intersect_triangle's answer from the copy above: t when it is >= min_t.
+inline std::optional<double> intersect_leaf_triangle(const BvhPrimitive& p, const TriangleRay& r, double min_t) {
+  const double t = leaf_triangle_t(p.a, p.b, p.c, r);
+  if (t >= min_t) return t;
+  return std::nullopt;
+}
+
+// Any boxed primitive's exact test: its t >= min_t, or NaN. Spheres call intersect_sphere itself.
+inline double leaf_primitive_t(const BvhPrimitive& p, const Ray& ray, const TriangleRay& r, double min_t) {
+  if (p.triangle == sphere_marker) {
+    const auto t = intersect_sphere(Sphere{{p.a[0], p.a[1], p.a[2]}, p.b[0]}, ray, min_t);
+    return t ? *t : std::numeric_limits<double>::quiet_NaN();
+  }
+  return leaf_triangle_t(p.a, p.b, p.c, r);
+}
+
+// One lane of a packet as a primitive.
+inline BvhPrimitive packet_lane(const BvhPacket& packet, int lane) {
+  BvhPrimitive p;
+  for (int axis = 0; axis < 3; ++axis) {
+    p.a[axis] = packet.a[axis][lane];
+    p.b[axis] = packet.b[axis][lane];
+    p.c[axis] = packet.c[axis][lane];
+  }
+  p.object = packet.object[lane];
+  p.triangle = packet.triangle[lane];
+  return p;
+}
+
+// The smallest float >= x for x >= 0 (thresholds that must not shrink), without
+// a branch: whether the nearest float fell below x is random from ray to ray.
+// (Only the float walk reads the result, and it has min_t >= 0, so t >= 0.)
+inline float round_up_to_float(double x) {
+  const float f = static_cast<float>(x);
+  const auto below = static_cast<std::uint32_t>(static_cast<double>(f) < x);
+  return std::bit_cast<float>(std::bit_cast<std::uint32_t>(f) + below);
+}
+
+// Offers one exact hit (t >= min_t) to the search; triangle < 0 means a sphere or
+// a triangle object. It wins when it comes first in the exhaustive order: nearer,
+// or as near and earlier among objects, then triangles. Branch-free: whether a
+// hit beats the best is random from ray to ray.
+inline void offer(Search& search, double t, int object, int triangle) {
+  triangle = triangle < 0 ? -1 : triangle;
+  const bool better = (!search.found | (t < search.best_t) |
+                      ((t == search.best_t) & ((object < search.best_object) |
+                                               ((object == search.best_object) & (triangle < search.best_triangle)))));
+  search.found = true;
+  search.best_t = better ? t : search.best_t;
+  search.best_object = better ? object : search.best_object;
+  search.best_triangle = better ? triangle : search.best_triangle;
+  const float threshold = round_up_to_float(t * search.threshold_scale);
+  search.best_threshold = better ? threshold : search.best_threshold;
+}
+
+// Tests count primitives from first and offers their hits.
+inline void test_primitives(const BvhPrimitive* first, std::uint32_t count, const Ray& ray,
+                            const TriangleRay& triangle_ray, double min_t, Search& search) {
+  for (std::uint32_t k = 0; k < count; ++k) {
+    const BvhPrimitive& p = first[k];
+    const double t = leaf_primitive_t(p, ray, triangle_ray, min_t);
+    if (t >= min_t) offer(search, t, p.object, p.triangle);
+  }
+}
+
+// Tests count packets from first lane by lane (the portable leaf test) and offers their hits.
+inline void test_packets(const BvhPacket* first, std::uint32_t count, const Ray& ray,
+                         const TriangleRay& triangle_ray, double min_t, Search& search) {
+  for (std::uint32_t k = 0; k < count; ++k)
+    for (int lane = 0; lane < bvh_packet_width; ++lane) {
+      if (first[k].object[lane] < 0) continue;  // unused lane
+      const BvhPrimitive p = packet_lane(first[k], lane);
+      const double t = leaf_primitive_t(p, ray, triangle_ray, min_t);
+      if (t >= min_t) offer(search, t, p.object, p.triangle);
+    }
+}
+
+}  // namespace
+}  // namespace raycast::detail

@@ -1,0 +1,207 @@
+// Tracing rays through the scene BVH: planes and loose primitives first, then an
+// ordered walk of the 8-wide tree (bvh_traverse_kernel.h) with float box tests,
+// one ray at a time or four neighbouring rays together (intersect_scene_bvh4).
+// Leaves hold packets of four primitives; the AVX2 kernel runs the exact double
+// test on a packet's four lanes at once, lane by lane the reference's operations.
+//
+// Why the float box test never loses a hit the exact double test would find:
+//  - Boxes are the primitives' double bounds widened by pad = 2^-18 * extent and
+//    rounded outward to float (bvh_build.cpp). The exact tests err by a few ulps
+//    of the distance from the origin (under 2^-24 * extent for the origins
+//    accepted below), which the pad absorbs; spheres err by up to about
+//    4 eps |o - c|^2 / r across the ray, so origins too far for that are refused.
+//  - The origin is bracketed by floats strictly below and above it, and each slab
+//    bound uses the one that can only widen the slab.
+//  - The ray is scaled by a power of two so that its largest component is in
+//    [1, 2); components below 2^-60 are treated as zero (their drift across the
+//    scene is under 2^-39 * extent, inside the pad), so no 0 * inf makes a NaN.
+//  - Each float t has a relative error below 3 * 2^-24; comparisons allow a slack
+//    of 4 * 2^-20 relative, and the thresholds min_t and best t are rounded outward.
+//    Pruning is strict (entry > best), so equal-t ties are still visited.
+// Rays outside these conditions (non-finite data, negative min_t, origins very
+// far from the scene) take the exhaustive loop over the same data instead.
+// Not covered: a ray lying within rounding of a triangle's plane, where all three
+// edge functions of the watertight test are rounding noise and may report a
+// "hit" away from the triangle itself.
+
+#include <array>
+#include <atomic>
+#include <bit>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+
+#include "bvh_leaf.h"
+#include "bvh_traverse_kernel.h"
+#include "raycast/bvh.h"
+
+namespace raycast {
+
+namespace {
+
+using detail::BoxRay;
+using detail::Search;
+using detail::traversal_slack;
+using detail::TriangleRay;
+
+// The neighbouring floats of a finite float (bit arithmetic: no libm call per ray).
+float next_float_up(float x) {
+  if (x == 0) return std::numeric_limits<float>::denorm_min();
+  const auto bits = std::bit_cast<std::uint32_t>(x);
+  return std::bit_cast<float>(x > 0 ? bits + 1 : bits - 1);
+}
+float next_float_down(float x) { return -next_float_up(-x); }
+
+// 2^e for |e| <= 1000, exactly.
+double power_of_two(int e) {
+  return std::bit_cast<double>(static_cast<std::uint64_t>(e + 1023) << 52);
+}
+
+bool all_finite(const Eigen::Vector3d& v) {
+  return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]);
+}
+
+// Whether the float traversal is sound for this ray (see the comment at the top).
+bool traversal_is_sound(const SceneBvh& bvh, const Ray& ray, double min_t, double largest) {
+  if (!all_finite(ray.origin) || !all_finite(ray.direction)) return false;
+  if (!(min_t >= 0) || !(min_t <= 0x1p1000)) return false;
+  if (!(largest >= 0x1p-1000 && largest <= 0x1p1000)) return false;
+  const double extent = bvh.extent;
+  if (!(extent >= 0x1p-60 && extent <= 0x1p60)) return false;
+  const double origin_size = ray.origin.cwiseAbs().maxCoeff();
+  if (origin_size > 0x1p20 * extent) return false;
+  if (bvh.min_sphere_radius > 0) {
+    const double reach = origin_size + extent;
+    if (3 * reach * reach > 0x1p32 * extent * bvh.min_sphere_radius) return false;
+  }
+  return true;
+}
+
+// The float box-test form of a ray whose box t is 2^exponent times its exact t.
+void make_box_ray(const Ray& ray, double min_t, int exponent, BoxRay& r) {
+  const double to_unit = power_of_two(-exponent);
+  for (int axis = 0; axis < 3; ++axis) {
+    const double o = ray.origin[axis];
+    const float nearest = static_cast<float>(o);
+    const float below = next_float_down(static_cast<double>(nearest) < o ? nearest : next_float_down(nearest));
+    const float above = next_float_up(static_cast<double>(nearest) > o ? nearest : next_float_up(nearest));
+    const double d = ray.direction[axis] * to_unit;
+    const bool zero = std::abs(d) < 0x1p-60;
+    const bool positive = zero || d > 0;
+    r.inverse[axis] = zero ? 0x1p100f : static_cast<float>(1.0 / d);
+    // Lower bound of the entry and upper bound of the exit, whichever way the ray goes.
+    r.origin_near[axis] = positive ? above : below;
+    r.origin_far[axis] = positive ? below : above;
+    const int lower = 2 * axis * bvh_width, upper = lower + bvh_width;
+    r.near_offset[axis] = positive ? lower : upper;
+    r.far_offset[axis] = positive ? upper : lower;
+  }
+  const double min_box_t = min_t * power_of_two(exponent) * (1 - 2 * traversal_slack);
+  float min_threshold = static_cast<float>(min_box_t);
+  if (static_cast<double>(min_threshold) > min_box_t) min_threshold = next_float_down(min_threshold);
+  r.min_threshold = min_threshold;
+}
+
+std::atomic<bool> generic_forced{false};
+
+bool cpu_has_avx2() {
+#ifdef RAYCAST_HAVE_AVX2_KERNEL
+  static const bool has = __builtin_cpu_supports("avx2");
+  return has && !generic_forced.load(std::memory_order_relaxed);
+#else
+  return false;
+#endif
+}
+
+}  // namespace
+
+void detail::force_generic_traversal(bool force) { generic_forced = force; }
+
+namespace {
+
+std::optional<PreliminaryHit> result_of(const Search& search) {
+  if (!search.found) return std::nullopt;
+  return PreliminaryHit{search.best_t, search.best_object, search.best_triangle};
+}
+
+// Readies one ray for the tree, in place: its exact-test constants, its search
+// with the planes and loose primitives already offered, and its float box form.
+// Returns true when the float walk is still to be done; false when the answer is
+// already in the search (nothing boxed, a zero direction, or a ray the float
+// walk cannot vouch for, which gets the exhaustive loop here).
+bool prepare_ray(const SceneBvh& bvh, const Ray& ray, double min_t, TriangleRay& triangle_ray, Search& search,
+                 BoxRay& box_ray) {
+  detail::make_triangle_ray(ray, triangle_ray);
+  search.found = false;
+  search.best_threshold = std::numeric_limits<float>::infinity();
+  search.threshold_scale = 1;
+  const double largest = ray.direction.cwiseAbs().maxCoeff();
+  if (largest == 0) return false;  // no exact test hits along a zero direction
+  const bool sound = traversal_is_sound(bvh, ray, min_t, largest);
+  int exponent = 0;
+  if (sound) {
+    exponent = static_cast<int>((std::bit_cast<std::uint64_t>(largest) >> 52) & 0x7ff) - 1023;
+    search.threshold_scale = power_of_two(exponent) * (1 + 2 * traversal_slack);
+  }
+  for (const BvhPlane& plane : bvh.planes)
+    if (const auto t = intersect_plane(plane.plane, ray, min_t)) detail::offer(search, *t, plane.object, -1);
+  detail::test_primitives(bvh.loose.data(), static_cast<std::uint32_t>(bvh.loose.size()), ray, triangle_ray,
+                          min_t, search);
+  if (bvh.nodes.empty()) return false;
+  if (!sound) {
+    detail::test_packets(bvh.packets.data(), static_cast<std::uint32_t>(bvh.packets.size()), ray, triangle_ray,
+                         min_t, search);
+    return false;
+  }
+  make_box_ray(ray, min_t, exponent, box_ray);
+  return true;
+}
+
+void walk(const SceneBvh& bvh, const Ray& ray, double min_t, const TriangleRay& triangle_ray, Search& search,
+          const BoxRay& box_ray) {
+#ifdef RAYCAST_HAVE_AVX2_KERNEL
+  if (cpu_has_avx2()) {
+    detail::traverse_avx2(bvh, ray, triangle_ray, min_t, search, box_ray);
+    return;
+  }
+#endif
+  detail::traverse_generic(bvh, ray, triangle_ray, min_t, search, box_ray);
+}
+
+}  // namespace
+
+std::optional<PreliminaryHit> intersect_scene_bvh(const SceneBvh& bvh, const Ray& ray,
+                                                  double min_t) {
+  TriangleRay triangle_ray;
+  Search search;
+  BoxRay box_ray;
+  if (prepare_ray(bvh, ray, min_t, triangle_ray, search, box_ray))
+    walk(bvh, ray, min_t, triangle_ray, search, box_ray);
+  return result_of(search);
+}
+
+std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh& bvh,
+                                                                   const std::array<Ray, 4>& rays,
+                                                                   double min_t) {
+  static_assert(detail::bundle_size == 4);
+  TriangleRay triangle_rays[4];
+  Search searches[4];
+  BoxRay box_rays[4];
+  bool walks[4];
+  for (int r = 0; r < 4; ++r) walks[r] = prepare_ray(bvh, rays[r], min_t, triangle_rays[r], searches[r], box_rays[r]);
+  std::array<std::optional<PreliminaryHit>, 4> hits;
+#ifdef RAYCAST_HAVE_AVX2_KERNEL
+  if (cpu_has_avx2() && walks[0] && walks[1] && walks[2] && walks[3]) {
+    detail::traverse_bundle_avx2(bvh, rays.data(), triangle_rays, min_t, searches, box_rays);
+    for (int r = 0; r < 4; ++r) hits[r] = result_of(searches[r]);
+    return hits;
+  }
+#endif
+  for (int r = 0; r < 4; ++r) {
+    if (walks[r]) walk(bvh, rays[r], min_t, triangle_rays[r], searches[r], box_rays[r]);
+    hits[r] = result_of(searches[r]);
+  }
+  return hits;
+}
+
+}  // namespace raycast

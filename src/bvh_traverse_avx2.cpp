@@ -1,0 +1,221 @@
+// The BVH walk with AVX2 box tests: one 8-wide slab test per node. This file alone
+// is compiled with -mavx2; bvh_traverse.cpp calls it only on CPUs that have AVX2.
+
+#include <immintrin.h>
+
+#include <algorithm>
+#include <limits>
+#include <vector>
+
+#include "bvh_traverse_kernel.h"
+
+namespace raycast::detail {
+
+namespace {
+
+// The slab test of all 8 children of a node against one ray.
+struct Avx2BoxTest {
+  __m256 origin_near[3], origin_far[3], inverse[3];
+  int near_offset[3], far_offset[3];
+  __m256 min_threshold;
+
+  explicit Avx2BoxTest(const BoxRay& r) {
+    for (int axis = 0; axis < 3; ++axis) {
+      origin_near[axis] = _mm256_set1_ps(r.origin_near[axis]);
+      origin_far[axis] = _mm256_set1_ps(r.origin_far[axis]);
+      inverse[axis] = _mm256_set1_ps(r.inverse[axis]);
+      near_offset[axis] = r.near_offset[axis];
+      far_offset[axis] = r.far_offset[axis];
+    }
+    min_threshold = _mm256_set1_ps(r.min_threshold);
+  }
+
+  unsigned operator()(const BvhNode& node, float best_threshold, float* entries) const {
+    const float* base = node.lower_x;
+    __m256 entry = min_threshold, exit = _mm256_set1_ps(best_threshold);
+    for (int axis = 0; axis < 3; ++axis) {
+      const __m256 near = _mm256_load_ps(base + near_offset[axis]);
+      const __m256 far = _mm256_load_ps(base + far_offset[axis]);
+      entry = _mm256_max_ps(entry, _mm256_mul_ps(_mm256_sub_ps(near, origin_near[axis]), inverse[axis]));
+      exit = _mm256_min_ps(exit, _mm256_mul_ps(_mm256_sub_ps(far, origin_far[axis]), inverse[axis]));
+    }
+    const __m256 alive = _mm256_cmp_ps(entry, _mm256_mul_ps(exit, _mm256_set1_ps(alive_factor)), _CMP_LE_OQ);
+    _mm256_store_ps(entries, entry);
+    return static_cast<unsigned>(_mm256_movemask_ps(alive));
+  }
+};
+
+// The exact watertight test (leaf_triangle_t) on the four lanes of a packet at once:
+// per lane the same IEEE double operations in the same order (no FMA: the
+// intrinsics below are separate multiplies and subtractions), so each lane's t
+// is bit-identical to intersect_triangle's.
+struct Avx2LeafTest {
+  const Ray& ray;
+  const TriangleRay& r;
+  double min_t;
+  Search& search;
+  __m256d origin_x, origin_y, origin_z, shear_x, shear_y, shear_z, min_t_vector;
+
+  Avx2LeafTest(const Ray& ray_in, const TriangleRay& r_in, double min_t_in, Search& search_in)
+      : ray(ray_in), r(r_in), min_t(min_t_in), search(search_in) {
+    origin_x = _mm256_set1_pd(r.origin[r.kx]);
+    origin_y = _mm256_set1_pd(r.origin[r.ky]);
+    origin_z = _mm256_set1_pd(r.origin[r.kz]);
+    shear_x = _mm256_set1_pd(r.shear_x);
+    shear_y = _mm256_set1_pd(r.shear_y);
+    shear_z = _mm256_set1_pd(r.shear_z);
+    min_t_vector = _mm256_set1_pd(min_t);
+  }
+
+  void operator()(const BvhPacket* first, std::uint32_t count) const {
+    const bool spheres = (count & leaf_has_spheres) != 0;
+    count &= ~leaf_has_spheres;
+    if (r.parallel) {
+      if (spheres) test_packets(first, count, ray, r, min_t, search);
+      return;
+    }
+    const __m256d zero = _mm256_setzero_pd();
+    for (std::uint32_t k = 0; k < count; ++k) {
+      const BvhPacket& p = first[k];
+      const __m256d a_kx = _mm256_sub_pd(_mm256_load_pd(p.a[r.kx]), origin_x);
+      const __m256d a_ky = _mm256_sub_pd(_mm256_load_pd(p.a[r.ky]), origin_y);
+      const __m256d a_kz = _mm256_sub_pd(_mm256_load_pd(p.a[r.kz]), origin_z);
+      const __m256d b_kx = _mm256_sub_pd(_mm256_load_pd(p.b[r.kx]), origin_x);
+      const __m256d b_ky = _mm256_sub_pd(_mm256_load_pd(p.b[r.ky]), origin_y);
+      const __m256d b_kz = _mm256_sub_pd(_mm256_load_pd(p.b[r.kz]), origin_z);
+      const __m256d c_kx = _mm256_sub_pd(_mm256_load_pd(p.c[r.kx]), origin_x);
+      const __m256d c_ky = _mm256_sub_pd(_mm256_load_pd(p.c[r.ky]), origin_y);
+      const __m256d c_kz = _mm256_sub_pd(_mm256_load_pd(p.c[r.kz]), origin_z);
+      const __m256d ax = _mm256_sub_pd(a_kx, _mm256_mul_pd(shear_x, a_kz));
+      const __m256d ay = _mm256_sub_pd(a_ky, _mm256_mul_pd(shear_y, a_kz));
+      const __m256d bx = _mm256_sub_pd(b_kx, _mm256_mul_pd(shear_x, b_kz));
+      const __m256d by = _mm256_sub_pd(b_ky, _mm256_mul_pd(shear_y, b_kz));
+      const __m256d cx = _mm256_sub_pd(c_kx, _mm256_mul_pd(shear_x, c_kz));
+      const __m256d cy = _mm256_sub_pd(c_ky, _mm256_mul_pd(shear_y, c_kz));
+      const __m256d u = _mm256_sub_pd(_mm256_mul_pd(cx, by), _mm256_mul_pd(cy, bx));
+      const __m256d v = _mm256_sub_pd(_mm256_mul_pd(ax, cy), _mm256_mul_pd(ay, cx));
+      const __m256d w = _mm256_sub_pd(_mm256_mul_pd(bx, ay), _mm256_mul_pd(by, ax));
+      const __m256d negative = _mm256_or_pd(_mm256_or_pd(_mm256_cmp_pd(u, zero, _CMP_LT_OQ), _mm256_cmp_pd(v, zero, _CMP_LT_OQ)),
+                                            _mm256_cmp_pd(w, zero, _CMP_LT_OQ));
+      const __m256d positive = _mm256_or_pd(_mm256_or_pd(_mm256_cmp_pd(u, zero, _CMP_GT_OQ), _mm256_cmp_pd(v, zero, _CMP_GT_OQ)),
+                                            _mm256_cmp_pd(w, zero, _CMP_GT_OQ));
+      const __m256d outside = _mm256_and_pd(negative, positive);
+      const __m256d determinant = _mm256_add_pd(_mm256_add_pd(u, v), w);
+      const __m256d t_scaled = _mm256_add_pd(
+          _mm256_add_pd(_mm256_mul_pd(u, _mm256_mul_pd(shear_z, a_kz)), _mm256_mul_pd(v, _mm256_mul_pd(shear_z, b_kz))),
+          _mm256_mul_pd(w, _mm256_mul_pd(shear_z, c_kz)));
+      const __m256d t = _mm256_div_pd(t_scaled, determinant);
+      const __m256d rejected = _mm256_or_pd(outside, _mm256_cmp_pd(determinant, zero, _CMP_EQ_OQ));
+      const __m256d accepted = _mm256_andnot_pd(rejected, _mm256_cmp_pd(t, min_t_vector, _CMP_GE_OQ));
+      unsigned mask = static_cast<unsigned>(_mm256_movemask_pd(accepted));
+      if (spheres) {
+        // Sphere lanes: their triangle result means nothing; ask intersect_sphere.
+        for (int lane = 0; lane < bvh_packet_width; ++lane) {
+          if (p.triangle[lane] != sphere_marker) continue;
+          mask &= ~(1u << lane);
+          const BvhPrimitive sphere = packet_lane(p, lane);
+          const double sphere_t = leaf_primitive_t(sphere, ray, r, min_t);
+          if (sphere_t >= min_t) offer(search, sphere_t, sphere.object, sphere.triangle);
+        }
+      }
+      if (mask == 0) continue;
+      alignas(32) double ts[bvh_packet_width];
+      _mm256_store_pd(ts, t);
+      while (mask != 0) {
+        const int lane = __builtin_ctz(mask);
+        mask &= mask - 1;
+        offer(search, ts[lane], p.object[lane], p.triangle[lane]);
+      }
+    }
+  }
+};
+
+}  // namespace
+
+void traverse_avx2(const SceneBvh& bvh, const Ray& ray, const TriangleRay& triangle_ray, double min_t,
+                   Search& search, const BoxRay& box_ray) {
+  traverse_with(bvh, search, Avx2BoxTest(box_ray), Avx2LeafTest(ray, triangle_ray, min_t, search));
+}
+
+void traverse_bundle_avx2(const SceneBvh& bvh, const Ray* rays, const TriangleRay* triangle_rays, double min_t,
+                          Search* searches, const BoxRay* box_rays) {
+  // A waiting child with each ray's entry (+inf where the ray does not enter it).
+  struct BundleEntry {
+    std::int32_t child;
+    std::uint32_t count;
+    float key;  // the smallest entry: the bundle's visiting order
+    float entry[bundle_size];
+  };
+  const Avx2BoxTest box_tests[bundle_size] = {Avx2BoxTest(box_rays[0]), Avx2BoxTest(box_rays[1]),
+                                              Avx2BoxTest(box_rays[2]), Avx2BoxTest(box_rays[3])};
+  const Avx2LeafTest leaf_tests[bundle_size] = {
+      Avx2LeafTest(rays[0], triangle_rays[0], min_t, searches[0]),
+      Avx2LeafTest(rays[1], triangle_rays[1], min_t, searches[1]),
+      Avx2LeafTest(rays[2], triangle_rays[2], min_t, searches[2]),
+      Avx2LeafTest(rays[3], triangle_rays[3], min_t, searches[3])};
+  constexpr float infinity = std::numeric_limits<float>::infinity();
+
+  const std::size_t capacity = static_cast<std::size_t>(bvh.max_depth) * (bvh_width - 1) + 1;
+  BundleEntry local[128];
+  std::vector<BundleEntry> heap;
+  BundleEntry* stack = local;
+  if (capacity > std::size(local)) {
+    heap.resize(capacity);
+    stack = heap.data();
+  }
+  int size = 0;
+  const BvhNode* nodes = bvh.nodes.data();
+  const BvhPacket* packets = bvh.packets.data();
+
+  // Which rays of the bundle are still alive for an entry, given their best hits.
+  auto alive_rays = [&](const float* entry) {
+    unsigned active = 0;
+    for (int r = 0; r < bundle_size; ++r)
+      if (!(entry[r] > searches[r].best_threshold * alive_factor)) active |= 1u << r;
+    return active;
+  };
+
+  std::int32_t node = 0;
+  unsigned active = (1u << bundle_size) - 1;
+  while (true) {
+    alignas(32) float entries[bundle_size][bvh_width];
+    unsigned masks[bundle_size] = {0, 0, 0, 0}, any = 0;
+    for (int r = 0; r < bundle_size; ++r) {
+      if (!(active >> r & 1)) continue;
+      masks[r] = box_tests[r](nodes[node], searches[r].best_threshold, entries[r]);
+      any |= masks[r];
+    }
+    const BvhNode& current = nodes[node];
+    const int first = size;
+    while (any != 0) {
+      const int slot = __builtin_ctz(any);
+      any &= any - 1;
+      BundleEntry item{current.child[slot], current.count[slot], infinity, {}};
+      for (int r = 0; r < bundle_size; ++r) {
+        item.entry[r] = (masks[r] >> slot & 1) ? entries[r][slot] : infinity;
+        item.key = std::min(item.key, item.entry[r]);
+      }
+      int k = size++;
+      while (k > first && stack[k - 1].key < item.key) {
+        stack[k] = stack[k - 1];
+        --k;
+      }
+      stack[k] = item;
+    }
+    // Take the nearest waiting child that some ray still needs; test leaves at once.
+    while (true) {
+      if (size == 0) return;
+      const BundleEntry& next = stack[--size];
+      active = alive_rays(next.entry);
+      if (active == 0) continue;
+      if (next.count == 0) {
+        node = next.child;
+        break;
+      }
+      for (int r = 0; r < bundle_size; ++r)
+        if (active >> r & 1) leaf_tests[r](packets + next.child, next.count);
+    }
+  }
+}
+
+}  // namespace raycast::detail

@@ -1,0 +1,118 @@
+#pragma once
+// The BVH walk shared by the traversal kernels (private to the library). Each
+// kernel file includes it with its own box test, compiled for its instruction set.
+
+#include <algorithm>
+#include <cstdint>
+#include <vector>
+
+#include "bvh_leaf.h"
+#include "raycast/bvh.h"
+
+namespace raycast::detail {
+
+// The float form of a ray for the box tests (built in bvh_traverse.cpp).
+struct BoxRay {
+  float origin_near[3], origin_far[3], inverse[3];
+  int near_offset[3], far_offset[3];  // floats from BvhNode::lower_x to the near / far bound
+  float min_threshold;                // min_t scaled to box space, rounded down with slack
+};
+
+// Relative slack k on every float t comparison; see bvh_traverse.cpp.
+inline constexpr double traversal_slack = 0x1p-20;
+inline constexpr float alive_factor = 1.0f + 4 * static_cast<float>(traversal_slack);
+
+namespace {
+
+// A child waiting on the traversal stack, with its float entry t.
+struct StackEntry {
+  std::int32_t child;
+  std::uint32_t count;  // > 0: a leaf of this many primitives
+  float entry;
+};
+
+// Ordered depth-first traversal. BoxTest(node, best_threshold, entries) returns the
+// bit mask of live children and writes their entry t; LeafTest(first, count) tests
+// a leaf's packets. Live children are visited nearest first; a waiting child is
+// dropped when its entry exceeds the best hit.
+template <typename BoxTest, typename LeafTest>
+inline void traverse_with(const SceneBvh& bvh, Search& search, const BoxTest& box_test, const LeafTest& leaf_test) {
+  // At most 7 waiting siblings per level.
+  const std::size_t capacity = static_cast<std::size_t>(bvh.max_depth) * (bvh_width - 1) + 1;
+  StackEntry local[192];
+  std::vector<StackEntry> heap;
+  StackEntry* stack = local;
+  if (capacity > std::size(local)) {
+    heap.resize(capacity);
+    stack = heap.data();
+  }
+  int size = 0;
+  const BvhNode* nodes = bvh.nodes.data();
+  const BvhPacket* packets = bvh.packets.data();
+
+  std::int32_t node = 0;
+  while (true) {
+    alignas(32) float entries[bvh_width];
+    unsigned mask = box_test(nodes[node], search.best_threshold, entries);
+    const BvhNode& current = nodes[node];
+    StackEntry next{0, 0, 0};
+    bool descend = false;
+    if (mask != 0) {
+      if ((mask & (mask - 1)) == 0) {
+        const int slot = __builtin_ctz(mask);
+        next = {current.child[slot], current.count[slot], entries[slot]};
+      } else {
+        // Push the live children sorted by entry, nearest on top, then take the top.
+        const int first = size;
+        while (mask != 0) {
+          const int slot = __builtin_ctz(mask);
+          mask &= mask - 1;
+          const float entry = entries[slot];
+          int k = size++;
+          while (k > first && stack[k - 1].entry < entry) {
+            stack[k] = stack[k - 1];
+            --k;
+          }
+          stack[k] = {current.child[slot], current.count[slot], entry};
+        }
+        next = stack[--size];
+      }
+      descend = true;
+    }
+    // Open `next`: a leaf is tested at once; then the nearest waiting child still alive.
+    while (true) {
+      if (descend) {
+        if (next.count == 0) break;
+        leaf_test(packets + next.child, next.count);
+      }
+      if (size == 0) return;
+      next = stack[--size];
+      descend = !(next.entry > search.best_threshold * alive_factor);
+    }
+    node = next.child;
+  }
+}
+
+}  // namespace
+
+// The walk with 8-wide AVX2 box tests (only call when the CPU has AVX2).
+void traverse_avx2(const SceneBvh& bvh, const Ray& ray, const TriangleRay& triangle_ray, double min_t,
+                   Search& search, const BoxRay& box_ray);
+
+// The number of rays of a bundle traced together.
+inline constexpr int bundle_size = 4;
+
+// The walk of a bundle of rays together, each with its own box tests, thresholds
+// and leaf tests (AVX2 only): every node is fetched once for the whole bundle.
+void traverse_bundle_avx2(const SceneBvh& bvh, const Ray* rays, const TriangleRay* triangle_rays, double min_t,
+                          Search* searches, const BoxRay* box_rays);
+
+// Makes intersect_scene_bvh use the scalar kernel even where AVX2 is available,
+// so that tests can check it gives the same answers (not for production use).
+void force_generic_traversal(bool force);
+
+// The walk with plain scalar box tests, for any x86-64 (or other) CPU.
+void traverse_generic(const SceneBvh& bvh, const Ray& ray, const TriangleRay& triangle_ray, double min_t,
+                      Search& search, const BoxRay& box_ray);
+
+}  // namespace raycast::detail

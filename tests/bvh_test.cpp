@@ -1,0 +1,414 @@
+// The fast path against the exact path, ray by ray: the BVH must return the same
+// object, triangle, t (bit for bit) and normal as first_hit, for every ray.
+
+#include <gtest/gtest.h>
+
+#include <bit>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <fstream>
+#include <iterator>
+#include <random>
+#include <vector>
+
+#include <Eigen/Geometry>
+#include <nlohmann/json.hpp>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include "../src/bvh_leaf.h"
+#include "../src/bvh_traverse_kernel.h"
+#include "raycast/bvh.h"
+#include "raycast/first_hit.h"
+#include "raycast/mesh_gen.h"
+#include "raycast/render.h"
+#include "raycast/scene_io.h"
+#include "test_support.h"
+
+namespace raycast {
+namespace {
+
+using Eigen::Vector3d;
+
+std::uint64_t bits(double x) { return std::bit_cast<std::uint64_t>(x); }
+
+// Compares the fast path, one ray at a time and in bundles of four consecutive
+// rays, with the exact path on every ray; returns the number of rays that hit
+// something. The paths run in parallel over the rays; the comparison is serial.
+int expect_same_hits(const Scene& scene, const SceneBvh& bvh, const std::vector<Ray>& rays,
+                     double min_t, const std::string& what) {
+  std::vector<std::optional<Hit>> expected(rays.size()), actual(rays.size()), bundled(rays.size());
+  tbb::parallel_for(std::size_t{0}, rays.size(), [&](std::size_t k) {
+    expected[k] = first_hit(scene, rays[k], min_t);
+    if (const auto fast = intersect_scene_bvh(bvh, rays[k], min_t)) actual[k] = complete_hit(scene, rays[k], *fast);
+  });
+  tbb::parallel_for(std::size_t{0}, rays.size() / 4, [&](std::size_t group) {
+    const std::array<Ray, 4> four{rays[4 * group], rays[4 * group + 1], rays[4 * group + 2], rays[4 * group + 3]};
+    const auto found = intersect_scene_bvh4(bvh, four, min_t);
+    for (int r = 0; r < 4; ++r)
+      if (found[r]) bundled[4 * group + r] = complete_hit(scene, four[r], *found[r]);
+  });
+  for (std::size_t k = rays.size() / 4 * 4; k < rays.size(); ++k) bundled[k] = actual[k];
+  auto describe = [](const std::optional<Hit>& hit) {
+    if (!hit) return std::string("miss");
+    return std::to_string(hit->object) + "/" + std::to_string(hit->triangle) + " t=" + std::to_string(hit->t);
+  };
+  auto same_hit = [](const std::optional<Hit>& x, const std::optional<Hit>& y) {
+    if (x.has_value() != y.has_value()) return false;
+    if (!x) return true;
+    bool same = x->object == y->object && x->triangle == y->triangle && bits(x->t) == bits(y->t);
+    for (int axis = 0; axis < 3; ++axis) same = same && bits(x->normal[axis]) == bits(y->normal[axis]);
+    return same;
+  };
+  int hits = 0, failures = 0;
+  for (std::size_t k = 0; k < rays.size() && failures < 5; ++k) {
+    if (!same_hit(expected[k], bundled[k])) {
+      ++failures;
+      ADD_FAILURE() << what << ": ray " << k << " in a bundle of four: exact " << describe(expected[k])
+                    << ", bundled " << describe(bundled[k]);
+    }
+    bool same = expected[k].has_value() == actual[k].has_value();
+    if (same && expected[k]) {
+      same = expected[k]->object == actual[k]->object && expected[k]->triangle == actual[k]->triangle &&
+             bits(expected[k]->t) == bits(actual[k]->t);
+      for (int axis = 0; axis < 3; ++axis)
+        same = same && bits(expected[k]->normal[axis]) == bits(actual[k]->normal[axis]);
+      ++hits;
+    }
+    if (!same) {
+      ++failures;
+      ADD_FAILURE() << what << ": ray " << k << " origin (" << rays[k].origin.transpose() << ") direction ("
+                    << rays[k].direction.transpose() << ") min_t " << min_t << ": exact "
+                    << describe(expected[k]) << ", fast " << describe(actual[k]);
+    }
+  }
+  return hits;
+}
+
+int expect_same_hits(const Scene& scene, const std::vector<Ray>& rays, double min_t, const std::string& what) {
+  return expect_same_hits(scene, build_scene_bvh(scene), rays, min_t, what);
+}
+
+// Every pixel's viewing ray (or every step-th pixel of every step-th row).
+std::vector<Ray> viewing_rays(const Camera& camera, int width, int height, int step = 1) {
+  std::vector<Ray> rays;
+  for (int i = 0; i < height; i += step)
+    for (int j = 0; j < width; j += step) rays.push_back(viewing_ray(camera, i, j, width, height));
+  return rays;
+}
+
+Vector3d random_direction(std::mt19937_64& random) {
+  std::normal_distribution<double> normal;
+  Vector3d d(normal(random), normal(random), normal(random));
+  // Now and then zero a component or two: axis-parallel rays are the slab test's edge case.
+  std::uniform_int_distribution<int> pick(0, 9);
+  const int choice = pick(random);
+  if (choice == 0) d[0] = 0;
+  if (choice == 1) d[1] = d[2] = 0;
+  if (choice == 2) d = d.normalized() * 1e-9;  // tiny directions: large t
+  if (d.squaredNorm() == 0) d = Vector3d(0, 0, 1);
+  return d;
+}
+
+// Rays from points uniform in a box around the scene toward random directions, and
+// rays aimed at random vertices of a mesh (the ones that hit, including at edges).
+std::vector<Ray> random_rays(int count, const Vector3d& lower, const Vector3d& upper, const Mesh* aim,
+                             std::uint64_t seed) {
+  std::mt19937_64 random(seed);
+  std::uniform_real_distribution<double> unit(0, 1);
+  std::vector<Ray> rays;
+  for (int k = 0; k < count; ++k) {
+    Vector3d origin;
+    for (int axis = 0; axis < 3; ++axis) origin[axis] = lower[axis] + (upper[axis] - lower[axis]) * unit(random);
+    Vector3d direction = random_direction(random);
+    if (aim && !aim->vertices.empty() && k % 2 == 1) {
+      std::uniform_int_distribution<std::size_t> vertex(0, aim->vertices.size() - 1);
+      direction = aim->vertices[vertex(random)] - origin;
+      if (direction.squaredNorm() == 0) direction = Vector3d(1, 0, 0);
+    }
+    rays.push_back({origin, direction});
+  }
+  return rays;
+}
+
+Scene scene_of(std::vector<Object> objects) {
+  Scene scene;
+  scene.camera = make_camera({0, 0, 3}, {0, 0, -1}, {0, 1, 0}, 1, 1.6, 0.9);
+  scene.objects = std::move(objects);
+  return scene;
+}
+
+TEST(BvhLeaf, TriangleTestIsBitIdenticalToTheReference) {
+  std::mt19937_64 random(7);
+  std::uniform_real_distribution<double> coordinate(-1, 1);
+  std::uniform_int_distribution<int> scale_exponent(-30, 30);
+  int hits = 0;
+  for (int k = 0; k < 200000; ++k) {
+    const double scale = std::ldexp(1.0, scale_exponent(random) / 3);
+    Vector3d corner[3];
+    for (Vector3d& c : corner) c = scale * Vector3d(coordinate(random), coordinate(random), coordinate(random));
+    if (k % 7 == 0) corner[2] = corner[0] + 1e-9 * (corner[1] - corner[0]);  // slivers
+    const Ray ray{Vector3d(coordinate(random), coordinate(random), coordinate(random)) * 0.1 * scale,
+                  random_direction(random)};
+    const double min_t = k % 3 == 0 ? 0.0 : 1e-3;
+    const auto expected = intersect_triangle(corner[0], corner[1], corner[2], ray, min_t);
+    BvhPrimitive p{};
+    for (int axis = 0; axis < 3; ++axis)
+      p.a[axis] = corner[0][axis], p.b[axis] = corner[1][axis], p.c[axis] = corner[2][axis];
+    const auto actual = detail::intersect_leaf_triangle(p, detail::make_triangle_ray(ray), min_t);
+    ASSERT_EQ(expected.has_value(), actual.has_value()) << k;
+    if (expected) {
+      ASSERT_EQ(bits(*expected), bits(*actual)) << k;
+      ++hits;
+    }
+  }
+  EXPECT_GT(hits, 1000);
+}
+
+TEST(Bvh, EmptyScenesAndMeshes) {
+  const std::vector<Ray> rays = random_rays(200, Vector3d(-2, -2, -2), Vector3d(2, 2, 2), nullptr, 1);
+  expect_same_hits(scene_of({}), rays, 1.0, "empty scene");
+  expect_same_hits(scene_of({Mesh{}}), rays, 0.0, "empty mesh");
+  expect_same_hits(scene_of({Mesh{}, Plane{{0, 0, -1}, {0, 0, 1}}, Mesh{}}), rays, 0.0, "planes only");
+  const SceneBvh bvh = build_scene_bvh(scene_of({Mesh{}}));
+  EXPECT_TRUE(bvh.nodes.empty());
+}
+
+TEST(Bvh, CourseScenesPixelByPixel) {
+  const auto seeds = testing::seed_scenes_folder();
+  if (!seeds) GTEST_SKIP() << "../shared/seed-scenes is absent";
+  for (const char* name : {"triangle", "sphere-and-plane", "two-spheres-and-plane", "inside-a-sphere",
+                           "sphere-packing", "bunny"}) {
+    const Scene scene = load_scene(*seeds / "data" / (std::string(name) + ".json"));
+    const SceneBvh bvh = build_scene_bvh(scene);
+    const int hits = expect_same_hits(scene, bvh, viewing_rays(scene.camera, 320, 180), 1.0, name);
+    EXPECT_GT(hits, 0) << name;
+    // Random rays through the same scene, from near the camera and from inside it.
+    const Vector3d eye = scene.camera.eye;
+    expect_same_hits(scene, bvh, random_rays(3000, eye - Vector3d(3, 3, 3), eye + Vector3d(3, 3, 3), nullptr, 2),
+                     0.0, std::string(name) + " random rays");
+  }
+}
+
+// A closed mesh, a height field or a soup, with a plane and a sphere, seen by the
+// camera and by random rays from inside and outside.
+void expect_same_hits_on_mesh(const Mesh& mesh, const std::string& name) {
+  const Scene scene = scene_of({mesh, Plane{{0, 0, -1.5}, {0, 0, 1}}, Sphere{{0.3, 0.2, 0.1}, 0.3}});
+  const SceneBvh bvh = build_scene_bvh(scene);
+  expect_same_hits(scene, bvh, viewing_rays(scene.camera, 160, 90, 2), 1.0, name + " view");
+  const int inside = expect_same_hits(
+      scene, bvh, random_rays(2000, Vector3d(-0.5, -0.5, -0.5), Vector3d(0.5, 0.5, 0.5), &mesh, 3), 0.0,
+      name + " from inside");
+  const int outside = expect_same_hits(
+      scene, bvh, random_rays(2000, Vector3d(-4, -4, -4), Vector3d(4, 4, 4), &mesh, 4), 1e-9,
+      name + " from outside");
+  EXPECT_GT(inside, 500) << name;
+  EXPECT_GT(outside, 500) << name;
+}
+
+// The portable scalar kernel must agree too (the AVX2 one runs everywhere else here).
+TEST(Bvh, GenericKernel) {
+  detail::force_generic_traversal(true);
+  expect_same_hits_on_mesh(make_torus_knot(2, 3, 1, 0.25, 300, 16), "generic kernel");
+  detail::force_generic_traversal(false);
+}
+
+TEST(Bvh, UvSphere) { expect_same_hits_on_mesh(make_uv_sphere({0.1, -0.2, 0.05}, 1, 60, 90), "uv sphere"); }
+TEST(Bvh, TorusKnot) { expect_same_hits_on_mesh(make_torus_knot(2, 3, 1, 0.25, 600, 24), "torus knot"); }
+TEST(Bvh, HeightField) { expect_same_hits_on_mesh(make_height_field(90, 5), "height field"); }
+TEST(Bvh, RandomSoup) { expect_same_hits_on_mesh(make_random_soup(20000, 9), "random soup"); }
+
+// A million triangles: the build and a subsample of rays (the exhaustive loop is the slow part).
+TEST(Bvh, MillionTriangleMesh) {
+  const Mesh mesh = make_torus_knot(3, 5, 1, 0.2, 10000, 50);
+  ASSERT_EQ(mesh.triangles.size(), 1000000u);
+  const Scene scene = scene_of({mesh});
+  const SceneBvh bvh = build_scene_bvh(scene);
+  EXPECT_EQ(bvh.primitive_count, 1000000u);
+  expect_same_hits(scene, bvh, viewing_rays(scene.camera, 160, 90, 9), 1.0, "1M view");
+  expect_same_hits(scene, bvh, random_rays(150, Vector3d(-1.5, -1.5, -1.5), Vector3d(1.5, 1.5, 1.5), &mesh, 5),
+                   0.0, "1M random");
+}
+
+// Duplicated and coplanar overlapping triangles: ties must go to the lower object,
+// then the lower triangle, exactly as in the exhaustive loop.
+TEST(Bvh, DuplicateAndCoplanarTrianglesKeepTheTieRule) {
+  Mesh grid = make_height_field(40, 1);
+  for (Vector3d& v : grid.vertices) v.z() = 0;  // flat: every triangle in z = 0
+  Mesh doubled = grid;
+  for (const auto& t : grid.triangles) doubled.triangles.push_back(t);          // same triangles again
+  for (const auto& t : grid.triangles) doubled.triangles.push_back({t[2], t[0], t[1]});  // rotated corners
+  Mesh shifted = grid;  // overlapping coplanar grid, offset by half a cell
+  for (Vector3d& v : shifted.vertices) v.x() += 0.025;
+  const Triangle single{{Vector3d(-1, -1, 0), Vector3d(1, -1, 0), Vector3d(0, 1, 0)}};
+  const Scene scene = scene_of({doubled, shifted, single, doubled, Plane{{0, 0, 0}, {0, 0, 1}}});
+  const SceneBvh bvh = build_scene_bvh(scene);
+  const int hits = expect_same_hits(scene, bvh, viewing_rays(scene.camera, 160, 90, 2), 1.0, "coplanar view");
+  EXPECT_GT(hits, 1000);
+  expect_same_hits(scene, bvh, random_rays(2000, Vector3d(-1, -1, 0.1), Vector3d(1, 1, 2), &grid, 6), 0.0,
+                   "coplanar random");
+  // Rays exactly along the shared edges and through shared vertices.
+  std::vector<Ray> rays;
+  for (const Vector3d& v : grid.vertices) rays.push_back({v + Vector3d(0.01, 0.02, 1), Vector3d(-0.01, -0.02, -1)});
+  expect_same_hits(scene, bvh, rays, 0.0, "coplanar vertices");
+}
+
+// 100,000 copies of one triangle: the build must stay shallow and fast.
+TEST(Bvh, IdenticalTrianglesBuildShallow) {
+  Mesh mesh;
+  mesh.vertices = {Vector3d(-1, -1, 0), Vector3d(1, -1, 0.2), Vector3d(0, 1, -0.1)};
+  mesh.triangles.assign(100000, {0, 1, 2});
+  const Scene scene = scene_of({mesh});
+  const auto start = std::chrono::steady_clock::now();
+  const SceneBvh bvh = build_scene_bvh(scene);
+  EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(5));
+  EXPECT_LE(bvh.max_depth, 16);
+  expect_same_hits(scene, bvh, viewing_rays(scene.camera, 16, 9), 1.0, "identical triangles");
+
+  // Triangles collapsed to points or segments with two equal corners can never be hit.
+  Mesh points;
+  points.vertices = {Vector3d(0.5, 0.5, 0), Vector3d(0.2, 0.1, 0.3)};
+  points.triangles.assign(50000, {0, 0, 0});
+  points.triangles.insert(points.triangles.end(), 50000, {0, 1, 1});
+  const Scene degenerate = scene_of({points});
+  EXPECT_EQ(build_scene_bvh(degenerate).primitive_count, 0u);
+  expect_same_hits(degenerate, random_rays(300, Vector3d(-1, -1, -1), Vector3d(1, 1, 1), &points, 7), 0.0,
+                   "point triangles");
+}
+
+// Triangles spaced exponentially along a line: binned splits peel a few off at a
+// time, so the tree is deep; the build and the walk must stay correct.
+TEST(Bvh, ExponentiallySpacedTrianglesMakeADeepTreeThatStaysExact) {
+  Mesh mesh;
+  for (int k = 0; k < 3000; ++k) {
+    const double x = std::pow(1.02, k) - 1;
+    const auto first = static_cast<std::int32_t>(mesh.vertices.size());
+    mesh.vertices.insert(mesh.vertices.end(), {Vector3d(x, -1, -1), Vector3d(x, 1, -1), Vector3d(x, 0, 1)});
+    mesh.triangles.push_back({first, first + 1, first + 2});
+  }
+  const Scene scene = scene_of({mesh});
+  const SceneBvh bvh = build_scene_bvh(scene);
+  std::vector<Ray> rays;
+  std::mt19937_64 random(12);
+  std::uniform_real_distribution<double> unit(-0.5, 0.5);
+  for (int k = 0; k < 2000; ++k)
+    rays.push_back({Vector3d(std::pow(1.02, k % 2900) - 1.5, unit(random), unit(random)),
+                    Vector3d(k % 2 ? 1 : -1, 0.01 * unit(random), 0.01 * unit(random))});
+  const int hits = expect_same_hits(scene, bvh, rays, 0.0, "exponential spacing");
+  EXPECT_GT(hits, 1000);
+}
+
+// Many spheres, some overlapping, some tiny, with triangles among them.
+TEST(Bvh, ManySpheres) {
+  std::mt19937_64 random(11);
+  std::uniform_real_distribution<double> unit(-1, 1), radius(0.001, 0.2);
+  std::vector<Object> objects;
+  for (int k = 0; k < 3000; ++k)
+    objects.push_back(Sphere{{unit(random), unit(random), unit(random)}, radius(random)});
+  objects.push_back(make_uv_sphere({0, 0, 0}, 0.5, 10, 16));
+  objects.push_back(Sphere{{0, 0, 0}, 0.5});  // coincides with the mesh sphere
+  const Scene scene = scene_of(std::move(objects));
+  const SceneBvh bvh = build_scene_bvh(scene);
+  expect_same_hits(scene, bvh, viewing_rays(scene.camera, 160, 90), 1.0, "spheres view");
+  expect_same_hits(scene, bvh, random_rays(5000, Vector3d(-2, -2, -2), Vector3d(2, 2, 2), nullptr, 8), 0.0,
+                   "spheres random");
+}
+
+// Axis-aligned geometry and axis-parallel rays that start on box faces.
+TEST(Bvh, AxisParallelRaysOnBoxFaces) {
+  Mesh cube = make_uv_sphere({0, 0, 0}, 1, 2, 4);  // an octahedron: corners on the axes
+  const Scene scene = scene_of({cube, Triangle{{Vector3d(0, 0, 0), Vector3d(1, 0, 0), Vector3d(0, 1, 0)}}});
+  const SceneBvh bvh = build_scene_bvh(scene);
+  std::vector<Ray> rays;
+  const double offsets[] = {-1, -0.5, 0, 0.5, 1, std::nextafter(1.0, 2.0), 1e-300};
+  for (double x : offsets)
+    for (double y : offsets)
+      for (int axis = 0; axis < 3; ++axis)
+        for (double sign : {-1.0, 1.0}) {
+          Vector3d origin(x, y, 0), direction(0, 0, 0);
+          origin[axis] = -2 * sign;
+          direction[axis] = sign;
+          rays.push_back({origin, direction});
+          origin[axis] = 0;  // starting inside, on the triangle's plane
+          rays.push_back({origin, direction});
+        }
+  expect_same_hits(scene, bvh, rays, 0.0, "axis-parallel min_t 0");
+  expect_same_hits(scene, bvh, rays, 1.0, "axis-parallel min_t 1");
+}
+
+// Rays the float traversal cannot vouch for fall back to the exhaustive search.
+TEST(Bvh, UnusualRaysAndLimits) {
+  const Mesh mesh = make_uv_sphere({0, 0, 0}, 1, 20, 30);
+  const Scene scene = scene_of({mesh, Sphere{{2, 0, 0}, 0.5}, Plane{{0, 0, -2}, {0, 0, 1}}});
+  const SceneBvh bvh = build_scene_bvh(scene);
+  const double nan = std::nan("");
+  const std::vector<Ray> rays = {
+      {Vector3d(0, 0, 5), Vector3d(0, 0, 0)},             // zero direction
+      {Vector3d(0, 0, 5), Vector3d(nan, 0, -1)},          // not a number
+      {Vector3d(1e12, 0, 0), Vector3d(-1, 1e-13, 0)},     // very far away
+      {Vector3d(0, 0, 5), Vector3d(1e-200, 1e-201, -1e-200)},
+      {Vector3d(0, 0, 5), Vector3d(1e200, 0, -1e200)},
+      {Vector3d(0.1, 0.1, 0.1), Vector3d(0, 0, 1)},
+  };
+  for (double min_t : {-1.0, 0.0, 1.0, 1e300, -std::numeric_limits<double>::infinity()})
+    expect_same_hits(scene, bvh, rays, min_t, "unusual rays");
+  expect_same_hits(scene, bvh, random_rays(500, Vector3d(-2, -2, -2), Vector3d(2, 2, 2), &mesh, 9), -0.5,
+                   "negative min_t");
+}
+
+Image render_in_arena(const Scene& scene, RenderOptions options, int threads) {
+  tbb::task_arena arena(threads);
+  Images images;
+  arena.execute([&] { images = render(scene, options); });
+  return images.normal;
+}
+
+TEST(Bvh, RenderIsTheSameForAnyThreadCountAndAccelerator) {
+  const Scene scene = scene_of({make_torus_knot(2, 3, 1, 0.3, 300, 16), Plane{{0, 0, -1}, {0, 0, 1}},
+                                Sphere{{0.5, 0.5, 0.5}, 0.3}});
+  RenderOptions options{96, 54, {}};
+  const Image bvh_one = render_in_arena(scene, options, 1);
+  const Image bvh_two = render_in_arena(scene, options, 2);
+  options.accelerator = Accelerator::exhaustive;
+  const Image exhaustive = render_in_arena(scene, options, 2);
+  EXPECT_EQ(bvh_one.pixels, bvh_two.pixels);
+  EXPECT_EQ(bvh_one.pixels, exhaustive.pixels);
+  RenderStats stats;
+  options.accelerator = Accelerator::bvh;
+  render(scene, options, stats);
+  EXPECT_GT(stats.build_ms, 0);
+  EXPECT_GT(stats.render_ms, 0);
+}
+
+// The command: --accelerator picks the path (same images), --repeat reports the
+// median, and --stats reports the BVH's build time.
+TEST(Bvh, CommandAcceleratorAndRepeat) {
+  testing::TemporaryFolder folder;
+  std::string images[2];
+  const char* accelerators[2] = {"bvh", "exhaustive"};
+  for (int k = 0; k < 2; ++k) {
+    const auto output = folder.path() / accelerators[k];
+    const auto result = testing::run_raycast({"render", RAYCAST_DEFAULT_SCENE, "-W", "64", "-H", "36", "--format", "ppm",
+                                              "--stats", "--repeat", "3", "--accelerator", accelerators[k], "-o",
+                                              output.string()});
+    ASSERT_EQ(result.exit_code, 0) << result.err;
+    const auto stats = nlohmann::json::parse(result.out);
+    EXPECT_EQ(stats["accelerator"], accelerators[k]);
+    EXPECT_EQ(stats["repeat"], 3);
+    if (k == 0) {
+      EXPECT_GT(stats["build_ms"].get<double>(), 0);
+    } else {
+      EXPECT_EQ(stats["build_ms"].get<double>(), 0);
+    }
+    std::ifstream in(output / "normal.ppm", std::ios::binary);
+    images[k].assign(std::istreambuf_iterator<char>(in), {});
+  }
+  EXPECT_FALSE(images[0].empty());
+  EXPECT_EQ(images[0], images[1]);
+  const auto bad = testing::run_raycast({"render", RAYCAST_DEFAULT_SCENE, "--accelerator", "kd-tree"});
+  EXPECT_EQ(bad.exit_code, 2);
+}
+
+}  // namespace
+}  // namespace raycast
