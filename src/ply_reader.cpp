@@ -64,6 +64,19 @@ std::size_t scalar_bytes(ScalarType type) {
 
 bool is_integer_type(ScalarType type) { return type != ScalarType::float32 && type != ScalarType::float64; }
 
+// The range of an integer type, as doubles (exact for every type here).
+std::pair<double, double> integer_range(ScalarType type) {
+  switch (type) {
+    case ScalarType::int8: return {-128, 127};
+    case ScalarType::uint8: return {0, 255};
+    case ScalarType::int16: return {-32768, 32767};
+    case ScalarType::uint16: return {0, 65535};
+    case ScalarType::int32: return {-2147483648.0, 2147483647.0};
+    case ScalarType::uint32: return {0, 4294967295.0};
+    default: return {0, 0};
+  }
+}
+
 std::vector<std::string_view> split_words(std::string_view line) {
   std::vector<std::string_view> words;
   std::size_t position = 0;
@@ -168,8 +181,11 @@ class PlyValues {
     const auto result = std::from_chars(token.data(), token.data() + token.size(), value);
     if (result.ec != std::errc() || result.ptr != token.data() + token.size() || !std::isfinite(value))
       fail(where, "expected a finite number, got \"" + std::string(token.substr(0, 40)) + "\"");
-    if (is_integer_type(type) && value != std::floor(value))
-      fail(where, "expected an integer, got \"" + std::string(token.substr(0, 40)) + "\"");
+    if (is_integer_type(type)) {
+      const auto [lowest, highest] = integer_range(type);
+      if (value != std::floor(value) || value < lowest || value > highest)
+        fail(where, "expected an integer of the declared type, got \"" + std::string(token.substr(0, 40)) + "\"");
+    }
     return value;
   }
 
@@ -242,6 +258,9 @@ Mesh parse_ply(std::string_view bytes, const std::string& file, const LoadLimits
       throw InputError(file, "element vertex", "malformed PLY: no x, y and z properties");
     if (is_face && indices_property < 0 && element.count > 0)
       throw InputError(file, "element face", "malformed PLY: no vertex_indices list property");
+    // Float indices could hold values no integer type can, so they are refused outright.
+    if (is_face && indices_property >= 0 && !is_integer_type(element.properties[indices_property].type))
+      throw InputError(file, "element face", "malformed PLY: vertex_indices must have an integer type");
 
     // An element without properties has no data, whatever its count.
     if (element.properties.empty()) continue;

@@ -118,6 +118,11 @@ TEST(Ply, BadFilesGetMessages) {
                "refers to vertex 9 of 3");
   expect_error("ply\nformat ascii 1.0\n" + vertex3 + face1 + "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1.5 2\n",
                "expected an integer");
+  expect_error("ply\nformat ascii 1.0\n" + vertex3 + face1 + "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 1e300\n",
+               "expected an integer of the declared type");
+  expect_error("ply\nformat ascii 1.0\n" + vertex3 + "element face 1\nproperty list uchar float vertex_indices\n" +
+                   "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n",
+               "vertex_indices must have an integer type");
   expect_error("ply\nformat ascii 1.0\n" + vertex3 + face1 + "end_header\n0 0 0\n1 0 1e70\n0 1 0\n3 0 1 2\n",
                "at most 1e60");
   expect_error("ply\nformat ascii 1.0\nelement vertex 1\nproperty float y\nend_header\n0\n", "no x, y and z");
