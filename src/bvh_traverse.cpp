@@ -29,7 +29,9 @@
 #include <bit>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <limits>
+#include <optional>
 
 #include "bvh_leaf.h"
 #include "bvh_traverse_kernel.h"
@@ -61,14 +63,13 @@ bool all_finite(const Eigen::Vector3d& v) {
   return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]);
 }
 
-// Whether the float traversal is sound for this ray (see the comment at the top).
-bool traversal_is_sound(const SceneBvh& bvh, const Ray& ray, double min_t, double largest) {
-  if (!all_finite(ray.origin) || !all_finite(ray.direction)) return false;
-  if (!(min_t >= 0) || !(min_t <= 0x1p1000)) return false;
-  if (!(largest >= 0x1p-1000 && largest <= 0x1p1000)) return false;
+// Whether the float traversal is sound for rays from this origin, whatever their
+// direction (the origin's half of the conditions in the comment at the top).
+bool origin_is_sound(const SceneBvh& bvh, const Eigen::Vector3d& origin) {
+  if (!all_finite(origin)) return false;
   const double extent = bvh.extent;
   if (!(extent >= 0x1p-60 && extent <= 0x1p60)) return false;
-  const double origin_size = ray.origin.cwiseAbs().maxCoeff();
+  const double origin_size = origin.cwiseAbs().maxCoeff();
   if (origin_size > 0x1p20 * extent) return false;
   if (bvh.min_sphere_radius > 0) {
     const double reach = origin_size + extent;
@@ -77,21 +78,35 @@ bool traversal_is_sound(const SceneBvh& bvh, const Ray& ray, double min_t, doubl
   return true;
 }
 
+// The direction's half: with a sound origin, whether the float traversal is sound for this ray.
+bool direction_is_sound(const Ray& ray, double min_t, double largest) {
+  if (!all_finite(ray.direction)) return false;
+  if (!(min_t >= 0) || !(min_t <= 0x1p1000)) return false;
+  return largest >= 0x1p-1000 && largest <= 0x1p1000;
+}
+
+// Floats strictly below and above each coordinate of a finite origin: the slab
+// bounds that can only widen a slab, whichever way a ray goes.
+void make_origin_brackets(const Eigen::Vector3d& origin, float* below, float* above) {
+  for (int axis = 0; axis < 3; ++axis) {
+    const double o = origin[axis];
+    const float nearest = static_cast<float>(o);
+    below[axis] = next_float_down(static_cast<double>(nearest) < o ? nearest : next_float_down(nearest));
+    above[axis] = next_float_up(static_cast<double>(nearest) > o ? nearest : next_float_up(nearest));
+  }
+}
+
 // The float box-test form of a ray whose box t is 2^exponent times its exact t.
-void make_box_ray(const Ray& ray, double min_t, int exponent, BoxRay& r) {
+void make_box_ray(const Ray& ray, const float* below, const float* above, double min_t, int exponent, BoxRay& r) {
   const double to_unit = power_of_two(-exponent);
   for (int axis = 0; axis < 3; ++axis) {
-    const double o = ray.origin[axis];
-    const float nearest = static_cast<float>(o);
-    const float below = next_float_down(static_cast<double>(nearest) < o ? nearest : next_float_down(nearest));
-    const float above = next_float_up(static_cast<double>(nearest) > o ? nearest : next_float_up(nearest));
     const double d = ray.direction[axis] * to_unit;
     const bool zero = std::abs(d) < 0x1p-60;
     const bool positive = zero || d > 0;
     r.inverse[axis] = zero ? 0x1p100f : static_cast<float>(1.0 / d);
     // Lower bound of the entry and upper bound of the exit, whichever way the ray goes.
-    r.origin_near[axis] = positive ? above : below;
-    r.origin_far[axis] = positive ? below : above;
+    r.origin_near[axis] = positive ? above[axis] : below[axis];
+    r.origin_far[axis] = positive ? below[axis] : above[axis];
     const int lower = 2 * axis * bvh_width, upper = lower + bvh_width;
     r.near_offset[axis] = positive ? lower : upper;
     r.far_offset[axis] = positive ? upper : lower;
@@ -124,6 +139,47 @@ std::optional<PreliminaryHit> result_of(const Search& search) {
   return PreliminaryHit{search.best_t, search.best_object, search.best_triangle};
 }
 
+// start_ray's answer for a ray the float walk cannot take (box exponents lie within +-1000).
+constexpr int no_walk = std::numeric_limits<int>::min();
+
+// The part of prepare_ray that does not depend on the origin's soundness: the
+// search reset, the exact-test constants, planes (unless the caller tests them)
+// and loose primitives. Returns the box-space exponent when the float walk is
+// sound for the ray, else no_walk (a plain int: an optional<int> returned through
+// memory costs a store-forwarding stall per ray).
+int start_ray(const SceneBvh& bvh, const Ray& ray, double min_t, bool origin_sound, bool test_planes,
+              TriangleRay& triangle_ray, Search& search, bool& zero_direction) {
+  detail::make_triangle_ray(ray, triangle_ray);
+  search.found = false;
+  search.best_threshold = std::numeric_limits<float>::infinity();
+  search.threshold_scale = 1;
+  const double largest = ray.direction.cwiseAbs().maxCoeff();
+  zero_direction = largest == 0;
+  if (zero_direction) return no_walk;  // no exact test hits along a zero direction
+  const bool sound = origin_sound && direction_is_sound(ray, min_t, largest);
+  int exponent = 0;
+  if (sound) {
+    exponent = static_cast<int>((std::bit_cast<std::uint64_t>(largest) >> 52) & 0x7ff) - 1023;
+    search.threshold_scale = power_of_two(exponent) * (1 + 2 * traversal_slack);
+  }
+  if (test_planes)
+    for (const BvhPlane& plane : bvh.planes)
+      if (const auto t = intersect_plane(plane.plane, ray, min_t)) detail::offer(search, *t, plane.object, -1);
+  detail::test_primitives(bvh.loose.data(), static_cast<std::uint32_t>(bvh.loose.size()), ray, triangle_ray,
+                          min_t, search);
+  return sound ? exponent : no_walk;
+}
+
+// Finishes a ray that start_ray left without a sound float walk: the exhaustive
+// loop over the tree's primitives. Returns false (no walk to do).
+bool finish_unsound_ray(const SceneBvh& bvh, const Ray& ray, double min_t, bool zero_direction,
+                        const TriangleRay& triangle_ray, Search& search) {
+  if (zero_direction || bvh.nodes.empty()) return false;
+  detail::test_packets(bvh.packets.data(), static_cast<std::uint32_t>(bvh.packets.size()), ray, triangle_ray,
+                       min_t, search);
+  return false;
+}
+
 // Readies one ray for the tree, in place: its exact-test constants, its search
 // with the planes and loose primitives already offered, and its float box form.
 // Returns true when the float walk is still to be done; false when the answer is
@@ -131,29 +187,72 @@ std::optional<PreliminaryHit> result_of(const Search& search) {
 // walk cannot vouch for, which gets the exhaustive loop here).
 bool prepare_ray(const SceneBvh& bvh, const Ray& ray, double min_t, TriangleRay& triangle_ray, Search& search,
                  BoxRay& box_ray) {
-  detail::make_triangle_ray(ray, triangle_ray);
-  search.found = false;
-  search.best_threshold = std::numeric_limits<float>::infinity();
-  search.threshold_scale = 1;
-  const double largest = ray.direction.cwiseAbs().maxCoeff();
-  if (largest == 0) return false;  // no exact test hits along a zero direction
-  const bool sound = traversal_is_sound(bvh, ray, min_t, largest);
-  int exponent = 0;
-  if (sound) {
-    exponent = static_cast<int>((std::bit_cast<std::uint64_t>(largest) >> 52) & 0x7ff) - 1023;
-    search.threshold_scale = power_of_two(exponent) * (1 + 2 * traversal_slack);
-  }
-  for (const BvhPlane& plane : bvh.planes)
-    if (const auto t = intersect_plane(plane.plane, ray, min_t)) detail::offer(search, *t, plane.object, -1);
-  detail::test_primitives(bvh.loose.data(), static_cast<std::uint32_t>(bvh.loose.size()), ray, triangle_ray,
-                          min_t, search);
+  const bool origin_sound = origin_is_sound(bvh, ray.origin);
+  bool zero_direction = false;
+  const auto exponent = start_ray(bvh, ray, min_t, origin_sound, true, triangle_ray, search, zero_direction);
+  if (exponent == no_walk) return finish_unsound_ray(bvh, ray, min_t, zero_direction, triangle_ray, search);
   if (bvh.nodes.empty()) return false;
-  if (!sound) {
-    detail::test_packets(bvh.packets.data(), static_cast<std::uint32_t>(bvh.packets.size()), ray, triangle_ray,
-                         min_t, search);
-    return false;
+  float below[3], above[3];
+  make_origin_brackets(ray.origin, below, above);
+  make_box_ray(ray, below, above, min_t, exponent, box_ray);
+  return true;
+}
+
+// intersect_plane for four rays from one origin, offering each ray only its
+// nearest plane hit (the search keeps the minimum, so the others cannot matter).
+// The numerator (plane.point - origin) . normal is computed once, by the same
+// expression as intersect_plane, and the divisions run side by side.
+void offer_shared_origin_planes(const SceneBvh& bvh, const BvhOrigin& origin, const std::array<Ray, 4>& rays,
+                                double min_t, const bool* skip, Search* searches) {
+  constexpr double infinity = std::numeric_limits<double>::infinity();
+  double best_t[4] = {infinity, infinity, infinity, infinity};
+  int best_object[4] = {-1, -1, -1, -1};
+  for (std::size_t k = 0; k < bvh.planes.size(); ++k) {
+    const BvhPlane& plane = bvh.planes[k];
+    const double numerator = origin.plane_numerators[k];
+    double denominator[4], t[4];
+    for (int r = 0; r < 4; ++r) denominator[r] = rays[r].direction.dot(plane.plane.normal);
+    for (int r = 0; r < 4; ++r) t[r] = numerator / denominator[r];
+    for (int r = 0; r < 4; ++r) {
+      // intersect_plane's conditions, then the exhaustive order among plane hits.
+      const bool hit = !skip[r] & (denominator[r] != 0) & (t[r] >= min_t);
+      const bool better = hit & ((best_object[r] < 0) | (t[r] < best_t[r]) |
+                                 ((t[r] == best_t[r]) & (plane.object < best_object[r])));
+      best_t[r] = better ? t[r] : best_t[r];
+      best_object[r] = better ? plane.object : best_object[r];
+    }
   }
-  make_box_ray(ray, min_t, exponent, box_ray);
+  for (int r = 0; r < 4; ++r)
+    if (best_object[r] >= 0) detail::offer(searches[r], best_t[r], best_object[r], -1);
+}
+
+// prepare_ray for four rays from origin.origin (neighbouring viewing rays): the
+// origin's soundness, float brackets and plane numerators come precomputed, from
+// the same operations on the same operands, so each ray gets exactly what
+// prepare_ray would give it.
+void prepare_shared_origin_bundle(const SceneBvh& bvh, const BvhOrigin& origin, const std::array<Ray, 4>& rays,
+                                  double min_t, TriangleRay* triangle_rays, Search* searches, BoxRay* box_rays,
+                                  bool* walks) {
+  int exponents[4];
+  bool zero_directions[4];
+  for (int r = 0; r < 4; ++r)
+    exponents[r] = start_ray(bvh, rays[r], min_t, origin.sound, false, triangle_rays[r], searches[r],
+                             zero_directions[r]);
+  if (!bvh.planes.empty()) offer_shared_origin_planes(bvh, origin, rays, min_t, zero_directions, searches);
+  for (int r = 0; r < 4; ++r) {
+    if (exponents[r] == no_walk) {
+      walks[r] = finish_unsound_ray(bvh, rays[r], min_t, zero_directions[r], triangle_rays[r], searches[r]);
+      continue;
+    }
+    walks[r] = !bvh.nodes.empty();
+    if (walks[r]) make_box_ray(rays[r], origin.below, origin.above, min_t, exponents[r], box_rays[r]);
+  }
+}
+
+// Whether four rays start at origin bit for bit (so that origin-only values can be shared).
+bool all_start_at(const std::array<Ray, 4>& rays, const Eigen::Vector3d& origin) {
+  for (int r = 0; r < 4; ++r)
+    if (std::memcmp(rays[r].origin.data(), origin.data(), 3 * sizeof(double)) != 0) return false;
   return true;
 }
 
@@ -180,7 +279,18 @@ std::optional<PreliminaryHit> intersect_scene_bvh(const SceneBvh& bvh, const Ray
   return result_of(search);
 }
 
-std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh& bvh,
+BvhOrigin make_bvh_origin(const SceneBvh& bvh, const Eigen::Vector3d& origin) {
+  BvhOrigin o;
+  o.origin = origin;
+  o.sound = origin_is_sound(bvh, origin);
+  if (o.sound) make_origin_brackets(origin, o.below, o.above);
+  // The numerator of intersect_plane, the same expression on the same operands.
+  o.plane_numerators.reserve(bvh.planes.size());
+  for (const BvhPlane& plane : bvh.planes) o.plane_numerators.push_back((plane.plane.point - origin).dot(plane.plane.normal));
+  return o;
+}
+
+std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh& bvh, const BvhOrigin& origin,
                                                                    const std::array<Ray, 4>& rays,
                                                                    double min_t) {
   static_assert(detail::bundle_size == 4);
@@ -188,7 +298,11 @@ std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh
   Search searches[4];
   BoxRay box_rays[4];
   bool walks[4];
-  for (int r = 0; r < 4; ++r) walks[r] = prepare_ray(bvh, rays[r], min_t, triangle_rays[r], searches[r], box_rays[r]);
+  if (all_start_at(rays, origin.origin)) {
+    prepare_shared_origin_bundle(bvh, origin, rays, min_t, triangle_rays, searches, box_rays, walks);
+  } else {
+    for (int r = 0; r < 4; ++r) walks[r] = prepare_ray(bvh, rays[r], min_t, triangle_rays[r], searches[r], box_rays[r]);
+  }
   std::array<std::optional<PreliminaryHit>, 4> hits;
 #ifdef RAYCAST_HAVE_AVX2_KERNEL
   if (cpu_has_avx2() && walks[0] && walks[1] && walks[2] && walks[3]) {
@@ -202,6 +316,12 @@ std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh
     hits[r] = result_of(searches[r]);
   }
   return hits;
+}
+
+std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh& bvh,
+                                                                   const std::array<Ray, 4>& rays,
+                                                                   double min_t) {
+  return intersect_scene_bvh4(bvh, make_bvh_origin(bvh, rays[0].origin), rays, min_t);
 }
 
 }  // namespace raycast

@@ -4,6 +4,7 @@
 #include <immintrin.h>
 
 #include <algorithm>
+#include <cstring>
 #include <limits>
 #include <vector>
 
@@ -74,58 +75,78 @@ struct Avx2LeafTest {
       if (spheres) test_packets(first, count, ray, r, min_t, search);
       return;
     }
-    const __m256d zero = _mm256_setzero_pd();
     for (std::uint32_t k = 0; k < count; ++k) {
-      const BvhPacket& p = first[k];
-      const __m256d a_kx = _mm256_sub_pd(_mm256_load_pd(p.a[r.kx]), origin_x);
-      const __m256d a_ky = _mm256_sub_pd(_mm256_load_pd(p.a[r.ky]), origin_y);
-      const __m256d a_kz = _mm256_sub_pd(_mm256_load_pd(p.a[r.kz]), origin_z);
-      const __m256d b_kx = _mm256_sub_pd(_mm256_load_pd(p.b[r.kx]), origin_x);
-      const __m256d b_ky = _mm256_sub_pd(_mm256_load_pd(p.b[r.ky]), origin_y);
-      const __m256d b_kz = _mm256_sub_pd(_mm256_load_pd(p.b[r.kz]), origin_z);
-      const __m256d c_kx = _mm256_sub_pd(_mm256_load_pd(p.c[r.kx]), origin_x);
-      const __m256d c_ky = _mm256_sub_pd(_mm256_load_pd(p.c[r.ky]), origin_y);
-      const __m256d c_kz = _mm256_sub_pd(_mm256_load_pd(p.c[r.kz]), origin_z);
-      const __m256d ax = _mm256_sub_pd(a_kx, _mm256_mul_pd(shear_x, a_kz));
-      const __m256d ay = _mm256_sub_pd(a_ky, _mm256_mul_pd(shear_y, a_kz));
-      const __m256d bx = _mm256_sub_pd(b_kx, _mm256_mul_pd(shear_x, b_kz));
-      const __m256d by = _mm256_sub_pd(b_ky, _mm256_mul_pd(shear_y, b_kz));
-      const __m256d cx = _mm256_sub_pd(c_kx, _mm256_mul_pd(shear_x, c_kz));
-      const __m256d cy = _mm256_sub_pd(c_ky, _mm256_mul_pd(shear_y, c_kz));
-      const __m256d u = _mm256_sub_pd(_mm256_mul_pd(cx, by), _mm256_mul_pd(cy, bx));
-      const __m256d v = _mm256_sub_pd(_mm256_mul_pd(ax, cy), _mm256_mul_pd(ay, cx));
-      const __m256d w = _mm256_sub_pd(_mm256_mul_pd(bx, ay), _mm256_mul_pd(by, ax));
-      const __m256d negative = _mm256_or_pd(_mm256_or_pd(_mm256_cmp_pd(u, zero, _CMP_LT_OQ), _mm256_cmp_pd(v, zero, _CMP_LT_OQ)),
-                                            _mm256_cmp_pd(w, zero, _CMP_LT_OQ));
-      const __m256d positive = _mm256_or_pd(_mm256_or_pd(_mm256_cmp_pd(u, zero, _CMP_GT_OQ), _mm256_cmp_pd(v, zero, _CMP_GT_OQ)),
-                                            _mm256_cmp_pd(w, zero, _CMP_GT_OQ));
-      const __m256d outside = _mm256_and_pd(negative, positive);
-      const __m256d determinant = _mm256_add_pd(_mm256_add_pd(u, v), w);
+      const RelativePacket q = relative_packet(first[k]);
+      test_relative(first[k], q, spheres);
+    }
+  }
+
+  // A packet's corners relative to the origin, in this ray's axis order: the same
+  // for every ray with this origin and axis order, so a bundle computes it once.
+  struct RelativePacket {
+    __m256d a_kx, a_ky, a_kz, b_kx, b_ky, b_kz, c_kx, c_ky, c_kz;
+  };
+
+  RelativePacket relative_packet(const BvhPacket& p) const {
+    return {_mm256_sub_pd(_mm256_load_pd(p.a[r.kx]), origin_x), _mm256_sub_pd(_mm256_load_pd(p.a[r.ky]), origin_y),
+            _mm256_sub_pd(_mm256_load_pd(p.a[r.kz]), origin_z), _mm256_sub_pd(_mm256_load_pd(p.b[r.kx]), origin_x),
+            _mm256_sub_pd(_mm256_load_pd(p.b[r.ky]), origin_y), _mm256_sub_pd(_mm256_load_pd(p.b[r.kz]), origin_z),
+            _mm256_sub_pd(_mm256_load_pd(p.c[r.kx]), origin_x), _mm256_sub_pd(_mm256_load_pd(p.c[r.ky]), origin_y),
+            _mm256_sub_pd(_mm256_load_pd(p.c[r.kz]), origin_z)};
+  }
+
+  // The rest of the watertight test on one packet, from its relative corners, and the offers
+  // (only for a ray that is not parallel).
+  void test_relative(const BvhPacket& p, const RelativePacket& q, bool spheres) const {
+    const __m256d zero = _mm256_setzero_pd();
+    const __m256d a_kx = q.a_kx, a_ky = q.a_ky, a_kz = q.a_kz;
+    const __m256d b_kx = q.b_kx, b_ky = q.b_ky, b_kz = q.b_kz;
+    const __m256d c_kx = q.c_kx, c_ky = q.c_ky, c_kz = q.c_kz;
+    const __m256d ax = _mm256_sub_pd(a_kx, _mm256_mul_pd(shear_x, a_kz));
+    const __m256d ay = _mm256_sub_pd(a_ky, _mm256_mul_pd(shear_y, a_kz));
+    const __m256d bx = _mm256_sub_pd(b_kx, _mm256_mul_pd(shear_x, b_kz));
+    const __m256d by = _mm256_sub_pd(b_ky, _mm256_mul_pd(shear_y, b_kz));
+    const __m256d cx = _mm256_sub_pd(c_kx, _mm256_mul_pd(shear_x, c_kz));
+    const __m256d cy = _mm256_sub_pd(c_ky, _mm256_mul_pd(shear_y, c_kz));
+    const __m256d u = _mm256_sub_pd(_mm256_mul_pd(cx, by), _mm256_mul_pd(cy, bx));
+    const __m256d v = _mm256_sub_pd(_mm256_mul_pd(ax, cy), _mm256_mul_pd(ay, cx));
+    const __m256d w = _mm256_sub_pd(_mm256_mul_pd(bx, ay), _mm256_mul_pd(by, ax));
+    const __m256d negative = _mm256_or_pd(_mm256_or_pd(_mm256_cmp_pd(u, zero, _CMP_LT_OQ), _mm256_cmp_pd(v, zero, _CMP_LT_OQ)),
+                                          _mm256_cmp_pd(w, zero, _CMP_LT_OQ));
+    const __m256d positive = _mm256_or_pd(_mm256_or_pd(_mm256_cmp_pd(u, zero, _CMP_GT_OQ), _mm256_cmp_pd(v, zero, _CMP_GT_OQ)),
+                                          _mm256_cmp_pd(w, zero, _CMP_GT_OQ));
+    const __m256d outside = _mm256_and_pd(negative, positive);
+    const __m256d determinant = _mm256_add_pd(_mm256_add_pd(u, v), w);
+    const __m256d rejected = _mm256_or_pd(outside, _mm256_cmp_pd(determinant, zero, _CMP_EQ_OQ));
+    // Most packets miss in every lane: decide that before the slow division,
+    // which only matters for lanes still in the running.
+    unsigned mask = 0;
+    __m256d t = zero;
+    if (_mm256_movemask_pd(rejected) != 0xf) {
       const __m256d t_scaled = _mm256_add_pd(
           _mm256_add_pd(_mm256_mul_pd(u, _mm256_mul_pd(shear_z, a_kz)), _mm256_mul_pd(v, _mm256_mul_pd(shear_z, b_kz))),
           _mm256_mul_pd(w, _mm256_mul_pd(shear_z, c_kz)));
-      const __m256d t = _mm256_div_pd(t_scaled, determinant);
-      const __m256d rejected = _mm256_or_pd(outside, _mm256_cmp_pd(determinant, zero, _CMP_EQ_OQ));
+      t = _mm256_div_pd(t_scaled, determinant);
       const __m256d accepted = _mm256_andnot_pd(rejected, _mm256_cmp_pd(t, min_t_vector, _CMP_GE_OQ));
-      unsigned mask = static_cast<unsigned>(_mm256_movemask_pd(accepted));
-      if (spheres) {
-        // Sphere lanes: their triangle result means nothing; ask intersect_sphere.
-        for (int lane = 0; lane < bvh_packet_width; ++lane) {
-          if (p.triangle[lane] != sphere_marker) continue;
-          mask &= ~(1u << lane);
-          const BvhPrimitive sphere = packet_lane(p, lane);
-          const double sphere_t = leaf_primitive_t(sphere, ray, r, min_t);
-          if (sphere_t >= min_t) offer(search, sphere_t, sphere.object, sphere.triangle);
-        }
+      mask = static_cast<unsigned>(_mm256_movemask_pd(accepted));
+    }
+    if (spheres) {
+      // Sphere lanes: their triangle result means nothing; ask intersect_sphere.
+      for (int lane = 0; lane < bvh_packet_width; ++lane) {
+        if (p.triangle[lane] != sphere_marker) continue;
+        mask &= ~(1u << lane);
+        const BvhPrimitive sphere = packet_lane(p, lane);
+        const double sphere_t = leaf_primitive_t(sphere, ray, r, min_t);
+        if (sphere_t >= min_t) offer(search, sphere_t, sphere.object, sphere.triangle);
       }
-      if (mask == 0) continue;
-      alignas(32) double ts[bvh_packet_width];
-      _mm256_store_pd(ts, t);
-      while (mask != 0) {
-        const int lane = __builtin_ctz(mask);
-        mask &= mask - 1;
-        offer(search, ts[lane], p.object[lane], p.triangle[lane]);
-      }
+    }
+    if (mask == 0) return;
+    alignas(32) double ts[bvh_packet_width];
+    _mm256_store_pd(ts, t);
+    while (mask != 0) {
+      const int lane = __builtin_ctz(mask);
+      mask &= mask - 1;
+      offer(search, ts[lane], p.object[lane], p.triangle[lane]);
     }
   }
 };
@@ -154,6 +175,16 @@ void traverse_bundle_avx2(const SceneBvh& bvh, const Ray* rays, const TriangleRa
       Avx2LeafTest(rays[2], triangle_rays[2], min_t, searches[2]),
       Avx2LeafTest(rays[3], triangle_rays[3], min_t, searches[3])};
   constexpr float infinity = std::numeric_limits<float>::infinity();
+  // Rays with bitwise the same origin and axis order (neighbouring viewing rays,
+  // none parallel) subtract the same origin coordinate from the same corner
+  // coordinate: the relative corners are the same doubles for all of them.
+  bool shared_corners = true;
+  for (int r = 0; r < bundle_size; ++r) {
+    const TriangleRay& t = triangle_rays[r];
+    shared_corners = shared_corners && !t.parallel && t.kx == triangle_rays[0].kx &&
+                     t.ky == triangle_rays[0].ky && t.kz == triangle_rays[0].kz &&
+                     std::memcmp(t.origin, triangle_rays[0].origin, sizeof t.origin) == 0;
+  }
 
   const std::size_t capacity = static_cast<std::size_t>(bvh.max_depth) * (bvh_width - 1) + 1;
   BundleEntry local[128];
@@ -211,6 +242,16 @@ void traverse_bundle_avx2(const SceneBvh& bvh, const Ray* rays, const TriangleRa
       if (next.count == 0) {
         node = next.child;
         break;
+      }
+      if (shared_corners && !(next.count & leaf_has_spheres)) {
+        // Corners relative to the shared origin once per packet, then each live ray's test.
+        for (std::uint32_t k = 0; k < next.count; ++k) {
+          const BvhPacket& packet = packets[next.child + k];
+          const Avx2LeafTest::RelativePacket q = leaf_tests[0].relative_packet(packet);
+          for (int r = 0; r < bundle_size; ++r)
+            if (active >> r & 1) leaf_tests[r].test_relative(packet, q, false);
+        }
+        continue;
       }
       for (int r = 0; r < bundle_size; ++r)
         if (active >> r & 1) leaf_tests[r](packets + next.child, next.count);

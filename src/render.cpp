@@ -69,11 +69,14 @@ Images render_with(const Scene& scene, const RenderOptions& options, const First
   // rows): neighbouring rays, which the BVH traces together.
   const int bands = (height + 1) / 2;
   tbb::parallel_for(tbb::blocked_range<int>(0, bands), [&](const tbb::blocked_range<int>& range) {
+    // Declared once per task: a fresh array per block would be zeroed with a
+    // slow string store each time; resetting the four flags is enough.
+    std::array<std::optional<Hit>, 4> hits;
     for (int band = range.begin(); band != range.end(); ++band) {
       for (int j0 = 0; j0 < width; j0 += 2) {
         std::array<Ray, 4> rays;
         std::array<std::size_t, 4> pixels;
-        std::array<std::optional<Hit>, 4> hits;
+        for (std::optional<Hit>& hit : hits) hit.reset();
         int n = 0;
         for (int i = 2 * band; i < std::min(2 * band + 2, height); ++i)
           for (int j = j0; j < std::min(j0 + 2, width); ++j) {
@@ -104,11 +107,13 @@ double milliseconds_since(std::chrono::steady_clock::time_point start) {
 }  // namespace
 
 Images render(const Scene& scene, const SceneBvh& bvh, const RenderOptions& options) {
-  // Four neighbouring pixels go through the tree together (same answers, fewer fetches).
+  // Four neighbouring pixels go through the tree together (same answers, fewer
+  // fetches); what depends only on the eye, which all viewing rays share, is computed once.
+  const BvhOrigin eye = make_bvh_origin(bvh, scene.camera.eye);
   return render_with(scene, options, [&](const std::array<Ray, 4>& rays, int n, std::array<std::optional<Hit>, 4>& hits) {
     std::array<std::optional<PreliminaryHit>, 4> found;
     if (n == 4) {
-      found = intersect_scene_bvh4(bvh, rays, 1.0);
+      found = intersect_scene_bvh4(bvh, eye, rays, 1.0);
     } else {
       for (int k = 0; k < n; ++k) found[k] = intersect_scene_bvh(bvh, rays[k], 1.0);
     }

@@ -10,6 +10,7 @@
 #include <fstream>
 #include <iterator>
 #include <random>
+#include <variant>
 #include <vector>
 
 #include <Eigen/Geometry>
@@ -355,6 +356,40 @@ TEST(Bvh, UnusualRaysAndLimits) {
     expect_same_hits(scene, bvh, rays, min_t, "unusual rays");
   expect_same_hits(scene, bvh, random_rays(500, Vector3d(-2, -2, -2), Vector3d(2, 2, 2), &mesh, 9), -0.5,
                    "negative min_t");
+}
+
+// Bundles traced with an eye's precomputed values (as render() traces them) must
+// match first_hit bit for bit, on the eye's viewing rays and, through the
+// fallback, on bundles that start elsewhere; several planes exercise the shared
+// plane numerators and their tie rule (two coincide).
+TEST(Bvh, SharedEyeBundles) {
+  const Scene scene = scene_of({make_torus_knot(2, 3, 1, 0.3, 300, 16), Plane{{0, 0, -1}, {0, 0, 1}},
+                                Plane{{-2, 0, 0}, {1, 0, 0}}, Plane{{0, 0, -1}, {0, 0, 2}},
+                                Sphere{{0.5, 0.5, 0.5}, 0.3}, Plane{{0, -1, 0}, {0, 1, 0}}});
+  const SceneBvh bvh = build_scene_bvh(scene);
+  const BvhOrigin eye = make_bvh_origin(bvh, scene.camera.eye);
+  std::vector<Ray> rays = viewing_rays(scene.camera, 120, 68);
+  const std::vector<Ray> elsewhere = random_rays(400, Vector3d(-3, -3, -3), Vector3d(3, 3, 3), nullptr, 11);
+  rays.insert(rays.end(), elsewhere.begin(), elsewhere.end());
+  int failures = 0, plane_hits = 0;
+  for (std::size_t k = 0; k + 4 <= rays.size() && failures < 5; k += 4) {
+    const std::array<Ray, 4> four{rays[k], rays[k + 1], rays[k + 2], rays[k + 3]};
+    const auto found = intersect_scene_bvh4(bvh, eye, four, 1.0);
+    for (int r = 0; r < 4; ++r) {
+      const auto expected = first_hit(scene, four[r], 1.0);
+      bool same = expected.has_value() == found[r].has_value();
+      if (same && expected) {
+        same = expected->object == found[r]->object && expected->triangle == found[r]->triangle &&
+               bits(expected->t) == bits(found[r]->t);
+        plane_hits += std::holds_alternative<Plane>(scene.objects[expected->object]);
+      }
+      if (!same) {
+        ++failures;
+        ADD_FAILURE() << "ray " << k + r << " differs from first_hit";
+      }
+    }
+  }
+  EXPECT_GT(plane_hits, 100);
 }
 
 Image render_in_arena(const Scene& scene, RenderOptions options, int threads) {

@@ -93,6 +93,25 @@ std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh
                                                                    const std::array<Ray, 4>& rays,
                                                                    double min_t);
 
+// What the fast path computes once for all rays from one origin (a camera's eye),
+// so that bundles of viewing rays need not redo it: make_bvh_origin builds it.
+struct BvhOrigin {
+  Eigen::Vector3d origin = Eigen::Vector3d::Zero();  // the origin, bit for bit
+  bool sound = false;                                // the float walk can vouch for rays from here
+  float below[3] = {0, 0, 0}, above[3] = {0, 0, 0};  // floats strictly below / above each coordinate
+  std::vector<double> plane_numerators;              // (point - origin) . normal of each of bvh.planes
+};
+
+// The per-origin values of a scene BVH's fast path for rays from origin.
+BvhOrigin make_bvh_origin(const SceneBvh& bvh, const Eigen::Vector3d& origin);
+
+// intersect_scene_bvh4 with the origin's values precomputed: the same answers,
+// faster when the four rays start at origin.origin bit for bit (other rays are
+// traced as intersect_scene_bvh4 traces them).
+std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh& bvh, const BvhOrigin& origin,
+                                                                   const std::array<Ray, 4>& rays,
+                                                                   double min_t);
+
 // Bytes held by the acceleration structure (nodes, primitives, lists).
 std::size_t bvh_memory_bytes(const SceneBvh& bvh);
 
