@@ -2,7 +2,7 @@
 PRESET ?= release
 BUILD := build/$(PRESET)
 
-.PHONY: deps build render test asan fuzz clean
+.PHONY: deps build render test bench asan fuzz clean
 
 deps:
 	scripts/install-deps
@@ -18,6 +18,10 @@ render: build
 # Runs every test.
 test: build
 	ctest --preset $(PRESET)
+
+# The benchmark: generated scenes at 1920x1080, raycast against Embree 3 (a table and a JSON file).
+bench: build
+	$(BUILD)/raycast_bench --json $(BUILD)/raycast_bench.json
 
 # The whole test suite under AddressSanitizer + UndefinedBehaviorSanitizer.
 asan: deps
