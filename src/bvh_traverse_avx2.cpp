@@ -6,7 +6,6 @@
 #include <algorithm>
 #include <cstring>
 #include <limits>
-#include <vector>
 
 #include "bvh_traverse_kernel.h"
 
@@ -186,14 +185,8 @@ void traverse_bundle_avx2(const SceneBvh& bvh, const Ray* rays, const TriangleRa
                      std::memcmp(t.origin, triangle_rays[0].origin, sizeof t.origin) == 0;
   }
 
-  const std::size_t capacity = static_cast<std::size_t>(bvh.max_depth) * (bvh_width - 1) + 1;
-  BundleEntry local[128];
-  std::vector<BundleEntry> heap;
-  BundleEntry* stack = local;
-  if (capacity > std::size(local)) {
-    heap.resize(capacity);
-    stack = heap.data();
-  }
+  TraversalStack<BundleEntry, 128> stack_room(bvh);
+  BundleEntry* stack = stack_room.data();
   int size = 0;
   const BvhNode* nodes = bvh.nodes.data();
   const BvhPacket* packets = bvh.packets.data();

@@ -31,21 +31,36 @@ struct StackEntry {
   float entry;
 };
 
+// Room for every child a walk of this tree can leave waiting (at most 7 siblings per
+// level): a local array when the tree is shallow enough, the heap when it is not.
+template <typename Entry, std::size_t local_size>
+class TraversalStack {
+ public:
+  explicit TraversalStack(const SceneBvh& bvh) {
+    const std::size_t capacity = static_cast<std::size_t>(bvh.max_depth) * (bvh_width - 1) + 1;
+    if (capacity > local_size) {
+      heap_.resize(capacity);
+      data_ = heap_.data();
+    }
+  }
+  TraversalStack(const TraversalStack&) = delete;
+  TraversalStack& operator=(const TraversalStack&) = delete;
+  Entry* data() { return data_; }
+
+ private:
+  Entry local_[local_size];
+  std::vector<Entry> heap_;
+  Entry* data_ = local_;
+};
+
 // Ordered depth-first traversal. BoxTest(node, best_threshold, entries) returns the
 // bit mask of live children and writes their entry t; LeafTest(first, count) tests
 // a leaf's packets. Live children are visited nearest first; a waiting child is
 // dropped when its entry exceeds the best hit.
 template <typename BoxTest, typename LeafTest>
 inline void traverse_with(const SceneBvh& bvh, Search& search, const BoxTest& box_test, const LeafTest& leaf_test) {
-  // At most 7 waiting siblings per level.
-  const std::size_t capacity = static_cast<std::size_t>(bvh.max_depth) * (bvh_width - 1) + 1;
-  StackEntry local[192];
-  std::vector<StackEntry> heap;
-  StackEntry* stack = local;
-  if (capacity > std::size(local)) {
-    heap.resize(capacity);
-    stack = heap.data();
-  }
+  TraversalStack<StackEntry, 192> stack_room(bvh);
+  StackEntry* stack = stack_room.data();
   int size = 0;
   const BvhNode* nodes = bvh.nodes.data();
   const BvhPacket* packets = bvh.packets.data();
