@@ -57,12 +57,12 @@ add_library(raycast
   src/triangle.cpp
 )
 add_library(raycast::raycast ALIAS raycast)
-# The AVX2 traversal kernel: only its own file is built for AVX2, and it is called
+# The SIMD traversal kernel: only its own file is built for AVX2, and it is called
 # only when the CPU reports AVX2 at run time, so the library runs on any x86-64.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
   target_sources(raycast PRIVATE src/bvh_traverse_avx2.cpp)
   set_source_files_properties(src/bvh_traverse_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
-  target_compile_definitions(raycast PRIVATE RAYCAST_HAVE_AVX2_KERNEL)
+  target_compile_definitions(raycast PRIVATE RAYCAST_HAVE_SIMD_KERNELS)
 endif()
 target_include_directories(raycast PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>

@@ -117,20 +117,36 @@ void make_box_ray(const Ray& ray, const float* below, const float* above, double
   r.min_threshold = min_threshold;
 }
 
-std::atomic<bool> generic_forced{false};
+using detail::TraversalKernel;
 
-bool cpu_has_avx2() {
-#ifdef RAYCAST_HAVE_AVX2_KERNEL
-  static const bool has = __builtin_cpu_supports("avx2");
-  return has && !generic_forced.load(std::memory_order_relaxed);
-#else
+// The best kernel tests allow (limit_traversal_kernel).
+std::atomic<TraversalKernel> kernel_limit{TraversalKernel::avx2};
+
+// What the CPU offers, asked once (x86-64 builds only have the SIMD kernels).
+bool cpu_offers(TraversalKernel kernel) {
+#ifdef RAYCAST_HAVE_SIMD_KERNELS
+  static const bool avx2 = __builtin_cpu_supports("avx2");
+  switch (kernel) {
+    case TraversalKernel::avx2: return avx2;
+    case TraversalKernel::generic: return true;
+  }
   return false;
+#else
+  return kernel == TraversalKernel::generic;
 #endif
+}
+
+// The kernel to run: the best the CPU offers within the limit.
+TraversalKernel chosen_kernel() {
+  const TraversalKernel limit = kernel_limit.load(std::memory_order_relaxed);
+  if (limit == TraversalKernel::avx2 && cpu_offers(TraversalKernel::avx2)) return TraversalKernel::avx2;
+  return TraversalKernel::generic;
 }
 
 }  // namespace
 
-void detail::force_generic_traversal(bool force) { generic_forced = force; }
+bool detail::traversal_kernel_available(TraversalKernel kernel) { return cpu_offers(kernel); }
+void detail::limit_traversal_kernel(TraversalKernel kernel) { kernel_limit = kernel; }
 
 namespace {
 
@@ -258,8 +274,8 @@ bool all_start_at(const std::array<Ray, 4>& rays, const Eigen::Vector3d& origin)
 
 void walk(const SceneBvh& bvh, const Ray& ray, double min_t, const TriangleRay& triangle_ray, Search& search,
           const BoxRay& box_ray) {
-#ifdef RAYCAST_HAVE_AVX2_KERNEL
-  if (cpu_has_avx2()) {
+#ifdef RAYCAST_HAVE_SIMD_KERNELS
+  if (chosen_kernel() != TraversalKernel::generic) {
     detail::traverse_avx2(bvh, ray, triangle_ray, min_t, search, box_ray);
     return;
   }
@@ -304,8 +320,9 @@ std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh
     for (int r = 0; r < 4; ++r) walks[r] = prepare_ray(bvh, rays[r], min_t, triangle_rays[r], searches[r], box_rays[r]);
   }
   std::array<std::optional<PreliminaryHit>, 4> hits;
-#ifdef RAYCAST_HAVE_AVX2_KERNEL
-  if (cpu_has_avx2() && walks[0] && walks[1] && walks[2] && walks[3]) {
+#ifdef RAYCAST_HAVE_SIMD_KERNELS
+  const TraversalKernel kernel = chosen_kernel();
+  if (kernel != TraversalKernel::generic && walks[0] && walks[1] && walks[2] && walks[3]) {
     detail::traverse_bundle_avx2(bvh, rays.data(), triangle_rays, min_t, searches, box_rays);
     for (int r = 0; r < 4; ++r) hits[r] = result_of(searches[r]);
     return hits;

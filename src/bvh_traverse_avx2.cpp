@@ -159,13 +159,6 @@ void traverse_avx2(const SceneBvh& bvh, const Ray& ray, const TriangleRay& trian
 
 void traverse_bundle_avx2(const SceneBvh& bvh, const Ray* rays, const TriangleRay* triangle_rays, double min_t,
                           Search* searches, const BoxRay* box_rays) {
-  // A waiting child with each ray's entry (+inf where the ray does not enter it).
-  struct BundleEntry {
-    std::int32_t child;
-    std::uint32_t count;
-    float key;  // the smallest entry: the bundle's visiting order
-    float entry[bundle_size];
-  };
   const Avx2BoxTest box_tests[bundle_size] = {Avx2BoxTest(box_rays[0]), Avx2BoxTest(box_rays[1]),
                                               Avx2BoxTest(box_rays[2]), Avx2BoxTest(box_rays[3])};
   const Avx2LeafTest leaf_tests[bundle_size] = {
@@ -173,7 +166,6 @@ void traverse_bundle_avx2(const SceneBvh& bvh, const Ray* rays, const TriangleRa
       Avx2LeafTest(rays[1], triangle_rays[1], min_t, searches[1]),
       Avx2LeafTest(rays[2], triangle_rays[2], min_t, searches[2]),
       Avx2LeafTest(rays[3], triangle_rays[3], min_t, searches[3])};
-  constexpr float infinity = std::numeric_limits<float>::infinity();
   // Rays with bitwise the same origin and axis order (neighbouring viewing rays,
   // none parallel) subtract the same origin coordinate from the same corner
   // coordinate: the relative corners are the same doubles for all of them.
@@ -184,72 +176,24 @@ void traverse_bundle_avx2(const SceneBvh& bvh, const Ray* rays, const TriangleRa
                      t.ky == triangle_rays[0].ky && t.kz == triangle_rays[0].kz &&
                      std::memcmp(t.origin, triangle_rays[0].origin, sizeof t.origin) == 0;
   }
-
-  TraversalStack<BundleEntry, 128> stack_room(bvh);
-  BundleEntry* stack = stack_room.data();
-  int size = 0;
-  const BvhNode* nodes = bvh.nodes.data();
-  const BvhPacket* packets = bvh.packets.data();
-
-  // Which rays of the bundle are still alive for an entry, given their best hits.
-  auto alive_rays = [&](const float* entry) {
-    unsigned active = 0;
+  const auto box_test = [&](const BvhNode& node, unsigned active, float (*entries)[bvh_width], unsigned* masks) {
     for (int r = 0; r < bundle_size; ++r)
-      if (!(entry[r] > searches[r].best_threshold * alive_factor)) active |= 1u << r;
-    return active;
+      if (active >> r & 1) masks[r] = box_tests[r](node, searches[r].best_threshold, entries[r]);
   };
-
-  std::int32_t node = 0;
-  unsigned active = (1u << bundle_size) - 1;
-  while (true) {
-    alignas(32) float entries[bundle_size][bvh_width];
-    unsigned masks[bundle_size] = {0, 0, 0, 0}, any = 0;
-    for (int r = 0; r < bundle_size; ++r) {
-      if (!(active >> r & 1)) continue;
-      masks[r] = box_tests[r](nodes[node], searches[r].best_threshold, entries[r]);
-      any |= masks[r];
+  const auto leaf_test = [&](const BvhPacket* first, std::uint32_t count, unsigned active) {
+    if (shared_corners && !(count & leaf_has_spheres)) {
+      // Corners relative to the shared origin once per packet, then each live ray's test.
+      for (std::uint32_t k = 0; k < count; ++k) {
+        const Avx2LeafTest::RelativePacket q = leaf_tests[0].relative_packet(first[k]);
+        for (int r = 0; r < bundle_size; ++r)
+          if (active >> r & 1) leaf_tests[r].test_relative(first[k], q, false);
+      }
+      return;
     }
-    const BvhNode& current = nodes[node];
-    const int first = size;
-    while (any != 0) {
-      const int slot = __builtin_ctz(any);
-      any &= any - 1;
-      BundleEntry item{current.child[slot], current.count[slot], infinity, {}};
-      for (int r = 0; r < bundle_size; ++r) {
-        item.entry[r] = (masks[r] >> slot & 1) ? entries[r][slot] : infinity;
-        item.key = std::min(item.key, item.entry[r]);
-      }
-      int k = size++;
-      while (k > first && stack[k - 1].key < item.key) {
-        stack[k] = stack[k - 1];
-        --k;
-      }
-      stack[k] = item;
-    }
-    // Take the nearest waiting child that some ray still needs; test leaves at once.
-    while (true) {
-      if (size == 0) return;
-      const BundleEntry& next = stack[--size];
-      active = alive_rays(next.entry);
-      if (active == 0) continue;
-      if (next.count == 0) {
-        node = next.child;
-        break;
-      }
-      if (shared_corners && !(next.count & leaf_has_spheres)) {
-        // Corners relative to the shared origin once per packet, then each live ray's test.
-        for (std::uint32_t k = 0; k < next.count; ++k) {
-          const BvhPacket& packet = packets[next.child + k];
-          const Avx2LeafTest::RelativePacket q = leaf_tests[0].relative_packet(packet);
-          for (int r = 0; r < bundle_size; ++r)
-            if (active >> r & 1) leaf_tests[r].test_relative(packet, q, false);
-        }
-        continue;
-      }
-      for (int r = 0; r < bundle_size; ++r)
-        if (active >> r & 1) leaf_tests[r](packets + next.child, next.count);
-    }
-  }
+    for (int r = 0; r < bundle_size; ++r)
+      if (active >> r & 1) leaf_tests[r](first, count);
+  };
+  traverse_bundle_with(bvh, searches, box_test, leaf_test);
 }
 
 }  // namespace raycast::detail

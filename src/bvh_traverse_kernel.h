@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include "bvh_leaf.h"
@@ -108,23 +109,117 @@ inline void traverse_with(const SceneBvh& bvh, Search& search, const BoxTest& bo
   }
 }
 
+// Asks the memory system early for a child that a walk will open (or drop): the
+// wait for a node or leaf that is not cached, not the tests, limits big meshes.
+inline void prefetch_child(const BvhNode* nodes, const BvhPacket* packets, std::int32_t child, std::uint32_t count) {
+  const char* first;
+  std::size_t bytes;
+  if (count == 0) {
+    first = reinterpret_cast<const char*>(nodes + child);
+    bytes = sizeof(BvhNode);
+  } else {
+    first = reinterpret_cast<const char*>(packets + child);
+    bytes = sizeof(BvhPacket) * (count & ~leaf_has_spheres);
+  }
+  for (std::size_t offset = 0; offset < bytes; offset += 64) __builtin_prefetch(first + offset);
+}
+
+// The number of rays of a bundle traced together.
+inline constexpr int bundle_size = 4;
+
+// The ordered walk of a bundle of rays together: every node is fetched once for the
+// whole bundle, each ray keeps its own entries, thresholds and hits.
+// BoxTest(node, active, entries, masks) writes, for each active ray r, the mask of
+// children it enters and their entry t (entries[r]); LeafTest(first, count, active)
+// tests a leaf's packets for the active rays. A child waits with each ray's entry;
+// it is opened when some ray's best hit does not rule it out.
+template <typename BoxTest, typename LeafTest>
+inline void traverse_bundle_with(const SceneBvh& bvh, const Search* searches, const BoxTest& box_test,
+                                 const LeafTest& leaf_test) {
+  // A waiting child with each ray's entry (+inf where the ray does not enter it).
+  struct BundleEntry {
+    std::int32_t child;
+    std::uint32_t count;
+    float key;  // the smallest entry: the bundle's visiting order
+    float entry[bundle_size];
+  };
+  constexpr float infinity = std::numeric_limits<float>::infinity();
+  TraversalStack<BundleEntry, 128> stack_room(bvh);
+  BundleEntry* stack = stack_room.data();
+  int size = 0;
+  const BvhNode* nodes = bvh.nodes.data();
+  const BvhPacket* packets = bvh.packets.data();
+
+  // Which rays of the bundle are still alive for an entry, given their best hits.
+  auto alive_rays = [&](const float* entry) {
+    unsigned active = 0;
+    for (int r = 0; r < bundle_size; ++r)
+      if (!(entry[r] > searches[r].best_threshold * alive_factor)) active |= 1u << r;
+    return active;
+  };
+
+  std::int32_t node = 0;
+  unsigned active = (1u << bundle_size) - 1;
+  while (true) {
+    alignas(64) float entries[bundle_size][bvh_width];
+    unsigned masks[bundle_size] = {0, 0, 0, 0};
+    box_test(nodes[node], active, entries, masks);
+    unsigned any = 0;
+    for (int r = 0; r < bundle_size; ++r) any |= masks[r];
+    const BvhNode& current = nodes[node];
+    const int first = size;
+    while (any != 0) {
+      const int slot = __builtin_ctz(any);
+      any &= any - 1;
+      BundleEntry item{current.child[slot], current.count[slot], infinity, {}};
+      prefetch_child(nodes, packets, item.child, item.count);
+      for (int r = 0; r < bundle_size; ++r) {
+        item.entry[r] = (masks[r] >> slot & 1) ? entries[r][slot] : infinity;
+        item.key = std::min(item.key, item.entry[r]);
+      }
+      int k = size++;
+      while (k > first && stack[k - 1].key < item.key) {
+        stack[k] = stack[k - 1];
+        --k;
+      }
+      stack[k] = item;
+    }
+    // Take the nearest waiting child that some ray still needs; test leaves at once.
+    while (true) {
+      if (size == 0) return;
+      const BundleEntry& next = stack[--size];
+      active = alive_rays(next.entry);
+      if (active == 0) continue;
+      if (next.count == 0) {
+        node = next.child;
+        break;
+      }
+      leaf_test(packets + next.child, next.count, active);
+    }
+  }
+}
+
 }  // namespace
 
 // The walk with 8-wide AVX2 box tests (only call when the CPU has AVX2).
 void traverse_avx2(const SceneBvh& bvh, const Ray& ray, const TriangleRay& triangle_ray, double min_t,
                    Search& search, const BoxRay& box_ray);
 
-// The number of rays of a bundle traced together.
-inline constexpr int bundle_size = 4;
-
 // The walk of a bundle of rays together, each with its own box tests, thresholds
 // and leaf tests (AVX2 only): every node is fetched once for the whole bundle.
 void traverse_bundle_avx2(const SceneBvh& bvh, const Ray* rays, const TriangleRay* triangle_rays, double min_t,
                           Search* searches, const BoxRay* box_rays);
 
-// Makes intersect_scene_bvh use the scalar kernel even where AVX2 is available,
-// so that tests can check it gives the same answers (not for production use).
-void force_generic_traversal(bool force);
+// The traversal kernels, best first.
+enum class TraversalKernel { avx2, generic };
+
+// Whether this build and CPU can run a kernel.
+bool traversal_kernel_available(TraversalKernel kernel);
+
+// Makes the fast path use no kernel better than `kernel` (for tests, which check
+// that every kernel gives the same answers; not for production use). Call with
+// TraversalKernel::avx2 to restore the default (the best available).
+void limit_traversal_kernel(TraversalKernel kernel);
 
 // The walk with plain scalar box tests, for any x86-64 (or other) CPU.
 void traverse_generic(const SceneBvh& bvh, const Ray& ray, const TriangleRay& triangle_ray, double min_t,

@@ -208,12 +208,16 @@ void expect_same_hits_on_mesh(const Mesh& mesh, const std::string& name) {
   EXPECT_GT(outside, 500) << name;
 }
 
-// The portable scalar kernel must agree too (the AVX2 one runs everywhere else here).
-TEST(Bvh, GenericKernel) {
-  detail::force_generic_traversal(true);
-  expect_same_hits_on_mesh(make_torus_knot(2, 3, 1, 0.25, 300, 16), "generic kernel");
-  detail::force_generic_traversal(false);
+// Every kernel must agree, not only the best one this CPU has (which runs everywhere else here).
+void expect_same_hits_with_kernel(detail::TraversalKernel kernel, const std::string& name) {
+  if (!detail::traversal_kernel_available(kernel)) GTEST_SKIP() << name << ": not on this CPU";
+  detail::limit_traversal_kernel(kernel);
+  expect_same_hits_on_mesh(make_torus_knot(2, 3, 1, 0.25, 300, 16), name);
+  expect_same_hits_on_mesh(make_height_field(60, 7), name + " height field");
+  detail::limit_traversal_kernel(detail::TraversalKernel::avx2);
 }
+TEST(Bvh, GenericKernel) { expect_same_hits_with_kernel(detail::TraversalKernel::generic, "generic kernel"); }
+TEST(Bvh, Avx2Kernel) { expect_same_hits_with_kernel(detail::TraversalKernel::avx2, "AVX2 kernel"); }
 
 TEST(Bvh, UvSphere) { expect_same_hits_on_mesh(make_uv_sphere({0.1, -0.2, 0.05}, 1, 60, 90), "uv sphere"); }
 TEST(Bvh, TorusKnot) { expect_same_hits_on_mesh(make_torus_knot(2, 3, 1, 0.25, 600, 24), "torus knot"); }
