@@ -44,9 +44,9 @@ struct Search {
 namespace {
 
 
-// Axis choice and shear exactly as intersect_triangle computes them, written in
-// place (building a copy and moving it costs store-forwarding stalls per ray).
-inline void make_triangle_ray(const Ray& ray, TriangleRay& r) {
+// The origin and axis order of the test exactly as intersect_triangle chooses them,
+// written in place (building a copy and moving it costs store-forwarding stalls per ray).
+inline void choose_triangle_axes(const Ray& ray, TriangleRay& r) {
   const Eigen::Vector3d& d = ray.direction;
   for (int k = 0; k < 3; ++k) r.origin[k] = ray.origin[k];
   int kz = 0;
@@ -57,9 +57,15 @@ inline void make_triangle_ray(const Ray& ray, TriangleRay& r) {
   int ky = kx == 2 ? 0 : kx + 1;
   if (d[kz] < 0) std::swap(kx, ky);
   r.kx = kx, r.ky = ky, r.kz = kz;
-  r.shear_x = d[kx] / d[kz];
-  r.shear_y = d[ky] / d[kz];
-  r.shear_z = 1.0 / d[kz];
+}
+
+// Axis choice and shear exactly as intersect_triangle computes them.
+inline void make_triangle_ray(const Ray& ray, TriangleRay& r) {
+  choose_triangle_axes(ray, r);
+  const Eigen::Vector3d& d = ray.direction;
+  r.shear_x = d[r.kx] / d[r.kz];
+  r.shear_y = d[r.ky] / d[r.kz];
+  r.shear_z = 1.0 / d[r.kz];
 }
 
 // The same, returned by value (for tests).

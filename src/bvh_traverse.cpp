@@ -46,19 +46,6 @@ using detail::Search;
 using detail::traversal_slack;
 using detail::TriangleRay;
 
-// The neighbouring floats of a finite float (bit arithmetic: no libm call per ray).
-float next_float_up(float x) {
-  if (x == 0) return std::numeric_limits<float>::denorm_min();
-  const auto bits = std::bit_cast<std::uint32_t>(x);
-  return std::bit_cast<float>(x > 0 ? bits + 1 : bits - 1);
-}
-float next_float_down(float x) { return -next_float_up(-x); }
-
-// 2^e for |e| <= 1000, exactly.
-double power_of_two(int e) {
-  return std::bit_cast<double>(static_cast<std::uint64_t>(e + 1023) << 52);
-}
-
 bool all_finite(const Eigen::Vector3d& v) {
   return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]);
 }
@@ -91,30 +78,9 @@ void make_origin_brackets(const Eigen::Vector3d& origin, float* below, float* ab
   for (int axis = 0; axis < 3; ++axis) {
     const double o = origin[axis];
     const float nearest = static_cast<float>(o);
-    below[axis] = next_float_down(static_cast<double>(nearest) < o ? nearest : next_float_down(nearest));
-    above[axis] = next_float_up(static_cast<double>(nearest) > o ? nearest : next_float_up(nearest));
+    below[axis] = detail::next_float_down(static_cast<double>(nearest) < o ? nearest : detail::next_float_down(nearest));
+    above[axis] = detail::next_float_up(static_cast<double>(nearest) > o ? nearest : detail::next_float_up(nearest));
   }
-}
-
-// The float box-test form of a ray whose box t is 2^exponent times its exact t.
-void make_box_ray(const Ray& ray, const float* below, const float* above, double min_t, int exponent, BoxRay& r) {
-  const double to_unit = power_of_two(-exponent);
-  for (int axis = 0; axis < 3; ++axis) {
-    const double d = ray.direction[axis] * to_unit;
-    const bool zero = std::abs(d) < 0x1p-60;
-    const bool positive = zero || d > 0;
-    r.inverse[axis] = zero ? 0x1p100f : static_cast<float>(1.0 / d);
-    // Lower bound of the entry and upper bound of the exit, whichever way the ray goes.
-    r.origin_near[axis] = positive ? above[axis] : below[axis];
-    r.origin_far[axis] = positive ? below[axis] : above[axis];
-    const int lower = 2 * axis * bvh_width, upper = lower + bvh_width;
-    r.near_offset[axis] = positive ? lower : upper;
-    r.far_offset[axis] = positive ? upper : lower;
-  }
-  const double min_box_t = min_t * power_of_two(exponent) * (1 - 2 * traversal_slack);
-  float min_threshold = static_cast<float>(min_box_t);
-  if (static_cast<double>(min_threshold) > min_box_t) min_threshold = next_float_down(min_threshold);
-  r.min_threshold = min_threshold;
 }
 
 using detail::TraversalKernel;
@@ -175,8 +141,8 @@ int start_ray(const SceneBvh& bvh, const Ray& ray, double min_t, bool origin_sou
   const bool sound = origin_sound && direction_is_sound(ray, min_t, largest);
   int exponent = 0;
   if (sound) {
-    exponent = static_cast<int>((std::bit_cast<std::uint64_t>(largest) >> 52) & 0x7ff) - 1023;
-    search.threshold_scale = power_of_two(exponent) * (1 + 2 * traversal_slack);
+    exponent = detail::box_exponent(largest);
+    search.threshold_scale = detail::power_of_two(exponent) * (1 + 2 * traversal_slack);
   }
   if (test_planes)
     for (const BvhPlane& plane : bvh.planes)
@@ -210,7 +176,7 @@ bool prepare_ray(const SceneBvh& bvh, const Ray& ray, double min_t, TriangleRay&
   if (bvh.nodes.empty()) return false;
   float below[3], above[3];
   make_origin_brackets(ray.origin, below, above);
-  make_box_ray(ray, below, above, min_t, exponent, box_ray);
+  detail::make_box_ray(ray, below, above, min_t, exponent, box_ray);
   return true;
 }
 
@@ -261,7 +227,7 @@ void prepare_shared_origin_bundle(const SceneBvh& bvh, const BvhOrigin& origin, 
       continue;
     }
     walks[r] = !bvh.nodes.empty();
-    if (walks[r]) make_box_ray(rays[r], origin.below, origin.above, min_t, exponents[r], box_rays[r]);
+    if (walks[r]) detail::make_box_ray(rays[r], origin.below, origin.above, min_t, exponents[r], box_rays[r]);
   }
 }
 
@@ -314,6 +280,16 @@ std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh
   Search searches[4];
   BoxRay box_rays[4];
   bool walks[4];
+#ifdef RAYCAST_HAVE_SIMD_KERNELS
+  // The usual bundle (four viewing rays, nothing unusual): set up side by side and walked.
+  if (chosen_kernel() == TraversalKernel::avx2 && all_start_at(rays, origin.origin) &&
+      detail::prepare_shared_origin_bundle_avx2(bvh, origin, rays.data(), min_t, triangle_rays, searches, box_rays)) {
+    detail::traverse_bundle_avx2(bvh, rays.data(), triangle_rays, min_t, searches, box_rays);
+    std::array<std::optional<PreliminaryHit>, 4> hits;
+    for (int r = 0; r < 4; ++r) hits[r] = result_of(searches[r]);
+    return hits;
+  }
+#endif
   if (all_start_at(rays, origin.origin)) {
     prepare_shared_origin_bundle(bvh, origin, rays, min_t, triangle_rays, searches, box_rays, walks);
   } else {

@@ -157,6 +157,92 @@ void traverse_avx2(const SceneBvh& bvh, const Ray& ray, const TriangleRay& trian
   traverse_with(bvh, search, Avx2BoxTest(box_ray), Avx2LeafTest(ray, triangle_ray, min_t, search));
 }
 
+bool prepare_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays, double min_t,
+                                       TriangleRay* triangle_rays, Search* searches, BoxRay* box_rays) {
+  if (!origin.sound || bvh.nodes.empty() || !bvh.loose.empty() || !(min_t >= 0) || !(min_t <= 0x1p1000))
+    return false;
+  // The four rays' direction components side by side, lane r for ray r.
+  const __m256d dx = _mm256_setr_pd(rays[0].direction[0], rays[1].direction[0], rays[2].direction[0], rays[3].direction[0]);
+  const __m256d dy = _mm256_setr_pd(rays[0].direction[1], rays[1].direction[1], rays[2].direction[1], rays[3].direction[1]);
+  const __m256d dz = _mm256_setr_pd(rays[0].direction[2], rays[1].direction[2], rays[2].direction[2], rays[3].direction[2]);
+  // What prepare_ray checks per ray: a finite direction whose largest component is in
+  // [2^-1000, 2^1000] (then it is not zero and the float walk is sound). NaN fails every comparison.
+  const __m256d sign = _mm256_set1_pd(-0.0), huge = _mm256_set1_pd(0x1p1000);
+  const __m256d abs_x = _mm256_andnot_pd(sign, dx), abs_y = _mm256_andnot_pd(sign, dy), abs_z = _mm256_andnot_pd(sign, dz);
+  const __m256d largest = _mm256_max_pd(abs_x, _mm256_max_pd(abs_y, abs_z));
+  const __m256d sound = _mm256_and_pd(
+      _mm256_and_pd(_mm256_cmp_pd(abs_x, huge, _CMP_LE_OQ), _mm256_cmp_pd(abs_y, huge, _CMP_LE_OQ)),
+      _mm256_and_pd(_mm256_cmp_pd(abs_z, huge, _CMP_LE_OQ), _mm256_cmp_pd(largest, _mm256_set1_pd(0x1p-1000), _CMP_GE_OQ)));
+  if (_mm256_movemask_pd(sound) != 0xf) return false;
+
+  // The triangle test's axes per ray, then its three divisions for all four at once.
+  alignas(32) double along_x[bundle_size], along_y[bundle_size], along_z[bundle_size], largest_of[bundle_size];
+  for (int r = 0; r < bundle_size; ++r) {
+    choose_triangle_axes(rays[r], triangle_rays[r]);
+    const Eigen::Vector3d& d = rays[r].direction;
+    along_x[r] = d[triangle_rays[r].kx], along_y[r] = d[triangle_rays[r].ky], along_z[r] = d[triangle_rays[r].kz];
+  }
+  const __m256d d_kz = _mm256_load_pd(along_z);
+  alignas(32) double shear_x[bundle_size], shear_y[bundle_size], shear_z[bundle_size];
+  _mm256_store_pd(shear_x, _mm256_div_pd(_mm256_load_pd(along_x), d_kz));
+  _mm256_store_pd(shear_y, _mm256_div_pd(_mm256_load_pd(along_y), d_kz));
+  _mm256_store_pd(shear_z, _mm256_div_pd(_mm256_set1_pd(1.0), d_kz));
+  _mm256_store_pd(largest_of, largest);
+
+  // Box space: the direction scaled by 2^-exponent (exact), and the reciprocals side by side.
+  int exponents[bundle_size];
+  alignas(32) double to_unit[bundle_size];
+  for (int r = 0; r < bundle_size; ++r) {
+    exponents[r] = box_exponent(largest_of[r]);
+    to_unit[r] = power_of_two(-exponents[r]);
+  }
+  const __m256d unit = _mm256_load_pd(to_unit), one = _mm256_set1_pd(1.0);
+  const __m256d scaled[3] = {_mm256_mul_pd(dx, unit), _mm256_mul_pd(dy, unit), _mm256_mul_pd(dz, unit)};
+  alignas(32) double scaled_of[3][bundle_size], reciprocal_of[3][bundle_size];
+  for (int axis = 0; axis < 3; ++axis) {
+    _mm256_store_pd(scaled_of[axis], scaled[axis]);
+    _mm256_store_pd(reciprocal_of[axis], _mm256_div_pd(one, scaled[axis]));
+  }
+
+  // The planes: intersect_plane's denominator (Eigen's dot: (x nx + y ny) + z nz), its
+  // division and conditions per ray, keeping each ray's nearest plane hit (lower index on ties).
+  const __m256d zero = _mm256_setzero_pd();
+  __m256d best_t = _mm256_set1_pd(std::numeric_limits<double>::infinity()), best_object = _mm256_set1_pd(-1);
+  const __m256d min_t_vector = _mm256_set1_pd(min_t);
+  for (std::size_t k = 0; k < bvh.planes.size(); ++k) {
+    const Eigen::Vector3d& n = bvh.planes[k].plane.normal;
+    const __m256d object = _mm256_set1_pd(bvh.planes[k].object);
+    const __m256d denominator =
+        _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(dx, _mm256_set1_pd(n[0])), _mm256_mul_pd(dy, _mm256_set1_pd(n[1]))),
+                      _mm256_mul_pd(dz, _mm256_set1_pd(n[2])));
+    const __m256d t = _mm256_div_pd(_mm256_set1_pd(origin.plane_numerators[k]), denominator);
+    const __m256d hit = _mm256_and_pd(_mm256_cmp_pd(denominator, zero, _CMP_NEQ_OQ), _mm256_cmp_pd(t, min_t_vector, _CMP_GE_OQ));
+    const __m256d tie_won = _mm256_and_pd(_mm256_cmp_pd(t, best_t, _CMP_EQ_OQ), _mm256_cmp_pd(object, best_object, _CMP_LT_OQ));
+    const __m256d better = _mm256_and_pd(
+        hit, _mm256_or_pd(_mm256_or_pd(_mm256_cmp_pd(best_object, zero, _CMP_LT_OQ), _mm256_cmp_pd(t, best_t, _CMP_LT_OQ)),
+                          tie_won));
+    best_t = _mm256_blendv_pd(best_t, t, better);
+    best_object = _mm256_blendv_pd(best_object, object, better);
+  }
+  alignas(32) double plane_t[bundle_size], plane_object[bundle_size];
+  _mm256_store_pd(plane_t, best_t);
+  _mm256_store_pd(plane_object, best_object);
+
+  for (int r = 0; r < bundle_size; ++r) {
+    TriangleRay& triangle_ray = triangle_rays[r];
+    triangle_ray.shear_x = shear_x[r], triangle_ray.shear_y = shear_y[r], triangle_ray.shear_z = shear_z[r];
+    Search& search = searches[r];
+    search.found = false;
+    search.best_threshold = std::numeric_limits<float>::infinity();
+    search.threshold_scale = power_of_two(exponents[r]) * (1 + 2 * traversal_slack);
+    if (plane_object[r] >= 0) offer(search, plane_t[r], static_cast<int>(plane_object[r]), -1);
+    const double scaled_r[3] = {scaled_of[0][r], scaled_of[1][r], scaled_of[2][r]};
+    const double reciprocal_r[3] = {reciprocal_of[0][r], reciprocal_of[1][r], reciprocal_of[2][r]};
+    make_box_ray_from(scaled_r, reciprocal_r, origin.below, origin.above, min_t, exponents[r], box_rays[r]);
+  }
+  return true;
+}
+
 void traverse_bundle_avx2(const SceneBvh& bvh, const Ray* rays, const TriangleRay* triangle_rays, double min_t,
                           Search* searches, const BoxRay* box_rays) {
   const Avx2BoxTest box_tests[bundle_size] = {Avx2BoxTest(box_rays[0]), Avx2BoxTest(box_rays[1]),

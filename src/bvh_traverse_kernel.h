@@ -3,6 +3,8 @@
 // kernel file includes it with its own box test, compiled for its instruction set.
 
 #include <algorithm>
+#include <bit>
+#include <cmath>
 #include <cstdint>
 #include <limits>
 #include <vector>
@@ -24,6 +26,61 @@ inline constexpr double traversal_slack = 0x1p-20;
 inline constexpr float alive_factor = 1.0f + 4 * static_cast<float>(traversal_slack);
 
 namespace {
+
+// The neighbouring floats of a finite float (bit arithmetic: no libm call per ray).
+inline float next_float_up(float x) {
+  if (x == 0) return std::numeric_limits<float>::denorm_min();
+  const auto bits = std::bit_cast<std::uint32_t>(x);
+  return std::bit_cast<float>(x > 0 ? bits + 1 : bits - 1);
+}
+inline float next_float_down(float x) { return -next_float_up(-x); }
+
+// 2^e for |e| <= 1000, exactly.
+inline double power_of_two(int e) { return std::bit_cast<double>(static_cast<std::uint64_t>(e + 1023) << 52); }
+
+// The exponent e of a ray's box space (box t = 2^e exact t): that of its largest
+// direction component, so that the scaled direction is below 2 in every component.
+inline int box_exponent(double largest) {
+  return static_cast<int>((std::bit_cast<std::uint64_t>(largest) >> 52) & 0x7ff) - 1023;
+}
+
+// Components of a scaled direction below this are treated as zero by the box test.
+inline constexpr double box_zero = 0x1p-60;
+
+// The float box-test form of a ray whose box t is 2^exponent times its exact t, from
+// its scaled direction (direction * 2^-exponent) and the reciprocals of that
+// (1.0 / scaled, computed by the caller: one at a time or side by side).
+inline void make_box_ray_from(const double* scaled, const double* reciprocal, const float* below,
+                              const float* above, double min_t, int exponent, BoxRay& r) {
+  for (int axis = 0; axis < 3; ++axis) {
+    const double d = scaled[axis];
+    const bool zero = std::abs(d) < box_zero;
+    const bool positive = zero || d > 0;
+    r.inverse[axis] = zero ? 0x1p100f : static_cast<float>(reciprocal[axis]);
+    // Lower bound of the entry and upper bound of the exit, whichever way the ray goes.
+    r.origin_near[axis] = positive ? above[axis] : below[axis];
+    r.origin_far[axis] = positive ? below[axis] : above[axis];
+    const int lower = 2 * axis * bvh_width, upper = lower + bvh_width;
+    r.near_offset[axis] = positive ? lower : upper;
+    r.far_offset[axis] = positive ? upper : lower;
+  }
+  const double min_box_t = min_t * power_of_two(exponent) * (1 - 2 * traversal_slack);
+  float min_threshold = static_cast<float>(min_box_t);
+  if (static_cast<double>(min_threshold) > min_box_t) min_threshold = next_float_down(min_threshold);
+  r.min_threshold = min_threshold;
+}
+
+// The same for one ray, with its own divisions.
+inline void make_box_ray(const Ray& ray, const float* below, const float* above, double min_t, int exponent,
+                         BoxRay& r) {
+  const double to_unit = power_of_two(-exponent);
+  double scaled[3], reciprocal[3];
+  for (int axis = 0; axis < 3; ++axis) {
+    scaled[axis] = ray.direction[axis] * to_unit;
+    reciprocal[axis] = 1.0 / scaled[axis];
+  }
+  make_box_ray_from(scaled, reciprocal, below, above, min_t, exponent, r);
+}
 
 // A child waiting on the traversal stack, with its float entry t.
 struct StackEntry {
@@ -204,6 +261,14 @@ inline void traverse_bundle_with(const SceneBvh& bvh, const Search* searches, co
 // The walk with 8-wide AVX2 box tests (only call when the CPU has AVX2).
 void traverse_avx2(const SceneBvh& bvh, const Ray& ray, const TriangleRay& triangle_ray, double min_t,
                    Search& search, const BoxRay& box_ray);
+
+// prepare_ray for the four rays of a bundle that start at origin.origin bit for bit,
+// with their divisions and plane tests side by side (AVX2 only): each ray gets
+// exactly what prepare_ray gives it. Returns false, having decided nothing, when a
+// ray or the scene needs the general path (an unsound origin or direction, a zero
+// direction, min_t out of range, loose primitives, an empty tree).
+bool prepare_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays, double min_t,
+                                       TriangleRay* triangle_rays, Search* searches, BoxRay* box_rays);
 
 // The walk of a bundle of rays together, each with its own box tests, thresholds
 // and leaf tests (AVX2 only): every node is fetched once for the whole bundle.
