@@ -37,6 +37,10 @@ struct Search {
   int best_triangle = -1;
   float best_threshold = std::numeric_limits<float>::infinity();
   double threshold_scale = 1;  // t_scale * (1 + 2 slack)
+  // Where the best hit's corners are when it is a boxed triangle (else null): its
+  // normal is computed from them, already in cache, rather than from the scene.
+  const BvhPacket* best_packet = nullptr;
+  int best_lane = 0;
 };
 
 // Internal linkage for the functions: this header is compiled into kernels built
@@ -146,7 +150,9 @@ inline float round_up_to_float(double x) {
 // a triangle object. It wins when it comes first in the exhaustive order: nearer,
 // or as near and earlier among objects, then triangles. Branch-free: whether a
 // hit beats the best is random from ray to ray.
-inline void offer(Search& search, double t, int object, int triangle) {
+// packet and lane locate a boxed triangle's corners (null for anything else).
+inline void offer(Search& search, double t, int object, int triangle, const BvhPacket* packet = nullptr,
+                  int lane = 0) {
   triangle = triangle < 0 ? -1 : triangle;
   const bool better = (!search.found | (t < search.best_t) |
                       ((t == search.best_t) & ((object < search.best_object) |
@@ -155,6 +161,8 @@ inline void offer(Search& search, double t, int object, int triangle) {
   search.best_t = better ? t : search.best_t;
   search.best_object = better ? object : search.best_object;
   search.best_triangle = better ? triangle : search.best_triangle;
+  search.best_packet = better ? packet : search.best_packet;
+  search.best_lane = better ? lane : search.best_lane;
   const float threshold = round_up_to_float(t * search.threshold_scale);
   search.best_threshold = better ? threshold : search.best_threshold;
 }
@@ -177,7 +185,8 @@ inline void test_packets(const BvhPacket* first, std::uint32_t count, const Ray&
       if (first[k].object[lane] < 0) continue;  // unused lane
       const BvhPrimitive p = packet_lane(first[k], lane);
       const double t = leaf_primitive_t(p, ray, triangle_ray, min_t);
-      if (t >= min_t) offer(search, t, p.object, p.triangle);
+      const bool sphere = p.triangle == sphere_marker;
+      if (t >= min_t) offer(search, t, p.object, p.triangle, sphere ? nullptr : first + k, lane);
     }
 }
 

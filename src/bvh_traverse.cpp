@@ -36,6 +36,7 @@
 #include "bvh_leaf.h"
 #include "bvh_traverse_kernel.h"
 #include "raycast/bvh.h"
+#include "raycast/triangle.h"
 
 namespace raycast {
 
@@ -272,12 +273,13 @@ BvhOrigin make_bvh_origin(const SceneBvh& bvh, const Eigen::Vector3d& origin) {
   return o;
 }
 
-std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh& bvh, const BvhOrigin& origin,
-                                                                   const std::array<Ray, 4>& rays,
-                                                                   double min_t) {
+namespace {
+
+// The searches of four rays, finished: the bundle walk when they can take it together.
+void trace_bundle(const SceneBvh& bvh, const BvhOrigin& origin, const std::array<Ray, 4>& rays, double min_t,
+                  Search* searches) {
   static_assert(detail::bundle_size == 4);
   TriangleRay triangle_rays[4];
-  Search searches[4];
   BoxRay box_rays[4];
   bool walks[4];
 #ifdef RAYCAST_HAVE_SIMD_KERNELS
@@ -285,9 +287,7 @@ std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh
   if (chosen_kernel() == TraversalKernel::avx2 && all_start_at(rays, origin.origin) &&
       detail::prepare_shared_origin_bundle_avx2(bvh, origin, rays.data(), min_t, triangle_rays, searches, box_rays)) {
     detail::traverse_bundle_avx2(bvh, rays.data(), triangle_rays, min_t, searches, box_rays);
-    std::array<std::optional<PreliminaryHit>, 4> hits;
-    for (int r = 0; r < 4; ++r) hits[r] = result_of(searches[r]);
-    return hits;
+    return;
   }
 #endif
   if (all_start_at(rays, origin.origin)) {
@@ -295,18 +295,48 @@ std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh
   } else {
     for (int r = 0; r < 4; ++r) walks[r] = prepare_ray(bvh, rays[r], min_t, triangle_rays[r], searches[r], box_rays[r]);
   }
-  std::array<std::optional<PreliminaryHit>, 4> hits;
 #ifdef RAYCAST_HAVE_SIMD_KERNELS
-  const TraversalKernel kernel = chosen_kernel();
-  if (kernel != TraversalKernel::generic && walks[0] && walks[1] && walks[2] && walks[3]) {
+  if (chosen_kernel() == TraversalKernel::avx2 && walks[0] && walks[1] && walks[2] && walks[3]) {
     detail::traverse_bundle_avx2(bvh, rays.data(), triangle_rays, min_t, searches, box_rays);
-    for (int r = 0; r < 4; ++r) hits[r] = result_of(searches[r]);
-    return hits;
+    return;
   }
 #endif
-  for (int r = 0; r < 4; ++r) {
+  for (int r = 0; r < 4; ++r)
     if (walks[r]) walk(bvh, rays[r], min_t, triangle_rays[r], searches[r], box_rays[r]);
-    hits[r] = result_of(searches[r]);
+}
+
+}  // namespace
+
+std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh& bvh, const BvhOrigin& origin,
+                                                                   const std::array<Ray, 4>& rays,
+                                                                   double min_t) {
+  Search searches[4];
+  trace_bundle(bvh, origin, rays, min_t, searches);
+  std::array<std::optional<PreliminaryHit>, 4> hits;
+  for (int r = 0; r < 4; ++r) hits[r] = result_of(searches[r]);
+  return hits;
+}
+
+std::array<std::optional<Hit>, 4> first_hits_bvh4(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& origin,
+                                                  const std::array<Ray, 4>& rays, double min_t) {
+  Search searches[4];
+  trace_bundle(bvh, origin, rays, min_t, searches);
+  std::array<std::optional<Hit>, 4> hits;
+  for (int r = 0; r < 4; ++r) {
+    const Search& search = searches[r];
+    if (!search.found) continue;
+    const PreliminaryHit found{search.best_t, search.best_object, search.best_triangle};
+    if (search.best_packet == nullptr) {
+      hits[r] = complete_hit(scene, rays[r], found);
+      continue;
+    }
+    // The same corners, in the same order, as the scene's triangle: the same normal bits.
+    const BvhPacket& packet = *search.best_packet;
+    const int lane = search.best_lane;
+    const Eigen::Vector3d a(packet.a[0][lane], packet.a[1][lane], packet.a[2][lane]);
+    const Eigen::Vector3d b(packet.b[0][lane], packet.b[1][lane], packet.b[2][lane]);
+    const Eigen::Vector3d c(packet.c[0][lane], packet.c[1][lane], packet.c[2][lane]);
+    hits[r] = Hit{found.object, found.triangle, found.t, triangle_normal(a, b, c)};
   }
   return hits;
 }

@@ -145,7 +145,7 @@ struct Avx2LeafTest {
     while (mask != 0) {
       const int lane = __builtin_ctz(mask);
       mask &= mask - 1;
-      offer(search, ts[lane], p.object[lane], p.triangle[lane]);
+      offer(search, ts[lane], p.object[lane], p.triangle[lane], &p, lane);
     }
   }
 };

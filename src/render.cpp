@@ -111,14 +111,12 @@ Images render(const Scene& scene, const SceneBvh& bvh, const RenderOptions& opti
   // fetches); what depends only on the eye, which all viewing rays share, is computed once.
   const BvhOrigin eye = make_bvh_origin(bvh, scene.camera.eye);
   return render_with(scene, options, [&](const std::array<Ray, 4>& rays, int n, std::array<std::optional<Hit>, 4>& hits) {
-    std::array<std::optional<PreliminaryHit>, 4> found;
     if (n == 4) {
-      found = intersect_scene_bvh4(bvh, eye, rays, 1.0);
-    } else {
-      for (int k = 0; k < n; ++k) found[k] = intersect_scene_bvh(bvh, rays[k], 1.0);
+      hits = first_hits_bvh4(scene, bvh, eye, rays, 1.0);
+      return;
     }
     for (int k = 0; k < n; ++k)
-      if (found[k]) hits[k] = complete_hit(scene, rays[k], *found[k]);
+      if (const auto found = intersect_scene_bvh(bvh, rays[k], 1.0)) hits[k] = complete_hit(scene, rays[k], *found);
   });
 }
 

@@ -35,11 +35,12 @@ using Eigen::Vector3d;
 std::uint64_t bits(double x) { return std::bit_cast<std::uint64_t>(x); }
 
 // Compares the fast path, one ray at a time and in bundles of four consecutive
-// rays, with the exact path on every ray; returns the number of rays that hit
+// rays (with normals from the scene and from first_hits_bvh4), with the exact path on every ray; returns the number of rays that hit
 // something. The paths run in parallel over the rays; the comparison is serial.
 int expect_same_hits(const Scene& scene, const SceneBvh& bvh, const std::vector<Ray>& rays,
                      double min_t, const std::string& what) {
-  std::vector<std::optional<Hit>> expected(rays.size()), actual(rays.size()), bundled(rays.size());
+  std::vector<std::optional<Hit>> expected(rays.size()), actual(rays.size()), bundled(rays.size()),
+      completed(rays.size());
   tbb::parallel_for(std::size_t{0}, rays.size(), [&](std::size_t k) {
     expected[k] = first_hit(scene, rays[k], min_t);
     if (const auto fast = intersect_scene_bvh(bvh, rays[k], min_t)) actual[k] = complete_hit(scene, rays[k], *fast);
@@ -49,8 +50,10 @@ int expect_same_hits(const Scene& scene, const SceneBvh& bvh, const std::vector<
     const auto found = intersect_scene_bvh4(bvh, four, min_t);
     for (int r = 0; r < 4; ++r)
       if (found[r]) bundled[4 * group + r] = complete_hit(scene, four[r], *found[r]);
+    const auto complete = first_hits_bvh4(scene, bvh, make_bvh_origin(bvh, four[0].origin), four, min_t);
+    for (int r = 0; r < 4; ++r) completed[4 * group + r] = complete[r];
   });
-  for (std::size_t k = rays.size() / 4 * 4; k < rays.size(); ++k) bundled[k] = actual[k];
+  for (std::size_t k = rays.size() / 4 * 4; k < rays.size(); ++k) bundled[k] = completed[k] = actual[k];
   auto describe = [](const std::optional<Hit>& hit) {
     if (!hit) return std::string("miss");
     return std::to_string(hit->object) + "/" + std::to_string(hit->triangle) + " t=" + std::to_string(hit->t);
@@ -68,6 +71,11 @@ int expect_same_hits(const Scene& scene, const SceneBvh& bvh, const std::vector<
       ++failures;
       ADD_FAILURE() << what << ": ray " << k << " in a bundle of four: exact " << describe(expected[k])
                     << ", bundled " << describe(bundled[k]);
+    }
+    if (!same_hit(expected[k], completed[k])) {
+      ++failures;
+      ADD_FAILURE() << what << ": ray " << k << " through first_hits_bvh4: exact " << describe(expected[k])
+                    << ", fast " << describe(completed[k]);
     }
     bool same = expected[k].has_value() == actual[k].has_value();
     if (same && expected[k]) {

@@ -112,6 +112,13 @@ std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh
                                                                    const std::array<Ray, 4>& rays,
                                                                    double min_t);
 
+// The complete first hits of four rays, normals included: exactly what
+// first_hit(scene, ray, min_t) returns for each (bvh built from scene). Faster than
+// completing intersect_scene_bvh4's hits with complete_hit: a triangle's normal is
+// computed from the corners the leaf test has just read, not fetched from the scene.
+std::array<std::optional<Hit>, 4> first_hits_bvh4(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& origin,
+                                                  const std::array<Ray, 4>& rays, double min_t);
+
 // Bytes held by the acceleration structure (nodes, primitives, lists).
 std::size_t bvh_memory_bytes(const SceneBvh& bvh);
 
