@@ -175,34 +175,37 @@ bool prepare_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin& ori
       _mm256_and_pd(_mm256_cmp_pd(abs_z, huge, _CMP_LE_OQ), _mm256_cmp_pd(largest, _mm256_set1_pd(0x1p-1000), _CMP_GE_OQ)));
   if (_mm256_movemask_pd(sound) != 0xf) return false;
 
-  // The triangle test's axes per ray, then its three divisions for all four at once.
-  alignas(32) double along_x[bundle_size], along_y[bundle_size], along_z[bundle_size], largest_of[bundle_size];
-  for (int r = 0; r < bundle_size; ++r) {
-    choose_triangle_axes(rays[r], triangle_rays[r]);
-    const Eigen::Vector3d& d = rays[r].direction;
-    along_x[r] = d[triangle_rays[r].kx], along_y[r] = d[triangle_rays[r].ky], along_z[r] = d[triangle_rays[r].kz];
-  }
-  const __m256d d_kz = _mm256_load_pd(along_z);
-  alignas(32) double shear_x[bundle_size], shear_y[bundle_size], shear_z[bundle_size];
-  _mm256_store_pd(shear_x, _mm256_div_pd(_mm256_load_pd(along_x), d_kz));
-  _mm256_store_pd(shear_y, _mm256_div_pd(_mm256_load_pd(along_y), d_kz));
+  // The triangle test's axes, per ray for the indices (choose_triangle_axes) and
+  // lane by lane for the components (the same choice with blends: building the
+  // vectors from scalars written to memory would stall on store forwarding).
+  for (int r = 0; r < bundle_size; ++r) choose_triangle_axes(rays[r], triangle_rays[r]);
+  const __m256d y_over_x = _mm256_cmp_pd(abs_y, abs_x, _CMP_GT_OQ);
+  const __m256d z_largest = _mm256_cmp_pd(abs_z, _mm256_blendv_pd(abs_x, abs_y, y_over_x), _CMP_GT_OQ);
+  // kz = 0: (kx, ky) = (1, 2); kz = 1: (2, 0); kz = 2: (0, 1); swapped when d[kz] < 0.
+  const __m256d d_kz = _mm256_blendv_pd(_mm256_blendv_pd(dx, dy, y_over_x), dz, z_largest);
+  const __m256d first = _mm256_blendv_pd(_mm256_blendv_pd(dy, dz, y_over_x), dx, z_largest);
+  const __m256d second = _mm256_blendv_pd(_mm256_blendv_pd(dz, dx, y_over_x), dy, z_largest);
+  const __m256d swap = _mm256_cmp_pd(d_kz, _mm256_setzero_pd(), _CMP_LT_OQ);
+  const __m256d d_kx = _mm256_blendv_pd(first, second, swap), d_ky = _mm256_blendv_pd(second, first, swap);
+  alignas(32) double shear_x[bundle_size], shear_y[bundle_size], shear_z[bundle_size], largest_of[bundle_size];
+  _mm256_store_pd(shear_x, _mm256_div_pd(d_kx, d_kz));
+  _mm256_store_pd(shear_y, _mm256_div_pd(d_ky, d_kz));
   _mm256_store_pd(shear_z, _mm256_div_pd(_mm256_set1_pd(1.0), d_kz));
   _mm256_store_pd(largest_of, largest);
 
-  // Box space: the direction scaled by 2^-exponent (exact), and the reciprocals side by side.
-  int exponents[bundle_size];
-  alignas(32) double to_unit[bundle_size];
-  for (int r = 0; r < bundle_size; ++r) {
-    exponents[r] = box_exponent(largest_of[r]);
-    to_unit[r] = power_of_two(-exponents[r]);
-  }
-  const __m256d unit = _mm256_load_pd(to_unit), one = _mm256_set1_pd(1.0);
+  // Box space: the direction scaled by 2^-exponent (exact; the power of two built
+  // from the exponent bits of the largest component), and the reciprocals side by side.
+  const __m256i exponent_bits = _mm256_and_si256(_mm256_castpd_si256(largest), _mm256_set1_epi64x(0x7ffLL << 52));
+  const __m256d unit = _mm256_castsi256_pd(_mm256_sub_epi64(_mm256_set1_epi64x(2046LL << 52), exponent_bits));
+  const __m256d one = _mm256_set1_pd(1.0);
   const __m256d scaled[3] = {_mm256_mul_pd(dx, unit), _mm256_mul_pd(dy, unit), _mm256_mul_pd(dz, unit)};
   alignas(32) double scaled_of[3][bundle_size], reciprocal_of[3][bundle_size];
   for (int axis = 0; axis < 3; ++axis) {
     _mm256_store_pd(scaled_of[axis], scaled[axis]);
     _mm256_store_pd(reciprocal_of[axis], _mm256_div_pd(one, scaled[axis]));
   }
+  int exponents[bundle_size];
+  for (int r = 0; r < bundle_size; ++r) exponents[r] = box_exponent(largest_of[r]);
 
   // The planes: intersect_plane's denominator (Eigen's dot: (x nx + y ny) + z nz), its
   // division and conditions per ray, keeping each ray's nearest plane hit (lower index on ties).
