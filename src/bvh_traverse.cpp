@@ -32,6 +32,8 @@
 #include <cstring>
 #include <limits>
 #include <optional>
+#include <span>
+#include <stdexcept>
 
 #include "bvh_leaf.h"
 #include "bvh_traverse_kernel.h"
@@ -232,9 +234,9 @@ void prepare_shared_origin_bundle(const SceneBvh& bvh, const BvhOrigin& origin, 
   }
 }
 
-// Whether four rays start at origin bit for bit (so that origin-only values can be shared).
-bool all_start_at(const std::array<Ray, 4>& rays, const Eigen::Vector3d& origin) {
-  for (int r = 0; r < 4; ++r)
+// Whether count rays start at origin bit for bit (so that origin-only values can be shared).
+bool all_start_at(const Ray* rays, int count, const Eigen::Vector3d& origin) {
+  for (int r = 0; r < count; ++r)
     if (std::memcmp(rays[r].origin.data(), origin.data(), 3 * sizeof(double)) != 0) return false;
   return true;
 }
@@ -278,31 +280,64 @@ namespace {
 // The searches of four rays, finished: the bundle walk when they can take it together.
 void trace_bundle(const SceneBvh& bvh, const BvhOrigin& origin, const std::array<Ray, 4>& rays, double min_t,
                   Search* searches) {
-  static_assert(detail::bundle_size == 4);
+  static_assert(detail::small_bundle == 4);
   TriangleRay triangle_rays[4];
   BoxRay box_rays[4];
   bool walks[4];
 #ifdef RAYCAST_HAVE_SIMD_KERNELS
   // The usual bundle (four viewing rays, nothing unusual): set up side by side and walked.
-  if (chosen_kernel() == TraversalKernel::avx2 && all_start_at(rays, origin.origin) &&
-      detail::prepare_shared_origin_bundle_avx2(bvh, origin, rays.data(), min_t, triangle_rays, searches, box_rays)) {
-    detail::traverse_bundle_avx2(bvh, rays.data(), triangle_rays, min_t, searches, box_rays);
+  if (chosen_kernel() == TraversalKernel::avx2 && all_start_at(rays.data(), 4, origin.origin) &&
+      detail::prepare_shared_origin_bundle_avx2(bvh, origin, 4, rays.data(), min_t, triangle_rays, searches,
+                                                box_rays)) {
+    detail::traverse_bundle_avx2(bvh, 4, rays.data(), triangle_rays, min_t, searches, box_rays);
     return;
   }
 #endif
-  if (all_start_at(rays, origin.origin)) {
+  if (all_start_at(rays.data(), 4, origin.origin)) {
     prepare_shared_origin_bundle(bvh, origin, rays, min_t, triangle_rays, searches, box_rays, walks);
   } else {
     for (int r = 0; r < 4; ++r) walks[r] = prepare_ray(bvh, rays[r], min_t, triangle_rays[r], searches[r], box_rays[r]);
   }
 #ifdef RAYCAST_HAVE_SIMD_KERNELS
   if (chosen_kernel() == TraversalKernel::avx2 && walks[0] && walks[1] && walks[2] && walks[3]) {
-    detail::traverse_bundle_avx2(bvh, rays.data(), triangle_rays, min_t, searches, box_rays);
+    detail::traverse_bundle_avx2(bvh, 4, rays.data(), triangle_rays, min_t, searches, box_rays);
     return;
   }
 #endif
   for (int r = 0; r < 4; ++r)
     if (walks[r]) walk(bvh, rays[r], min_t, triangle_rays[r], searches[r], box_rays[r]);
+}
+
+// The searches of eight rays: one large bundle when they can take it together, else two of four.
+void trace_large_bundle(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays, double min_t,
+                        Search* searches) {
+  static_assert(detail::large_bundle == 8);
+#ifdef RAYCAST_HAVE_SIMD_KERNELS
+  TriangleRay triangle_rays[8];
+  BoxRay box_rays[8];
+  if (chosen_kernel() == TraversalKernel::avx2 && all_start_at(rays, 8, origin.origin) &&
+      detail::prepare_shared_origin_bundle_avx2(bvh, origin, 8, rays, min_t, triangle_rays, searches, box_rays)) {
+    detail::traverse_bundle_avx2(bvh, 8, rays, triangle_rays, min_t, searches, box_rays);
+    return;
+  }
+#endif
+  for (int first = 0; first < 8; first += 4)
+    trace_bundle(bvh, origin, {rays[first], rays[first + 1], rays[first + 2], rays[first + 3]}, min_t,
+                 searches + first);
+}
+
+// A finished search's hit, normal included (see first_hits_bvh).
+std::optional<Hit> complete_search(const Scene& scene, const Ray& ray, const Search& search) {
+  if (!search.found) return std::nullopt;
+  const PreliminaryHit found{search.best_t, search.best_object, search.best_triangle};
+  if (search.best_packet == nullptr) return complete_hit(scene, ray, found);
+  // The same corners, in the same order, as the scene's triangle: the same normal bits.
+  const BvhPacket& packet = *search.best_packet;
+  const int lane = search.best_lane;
+  const Eigen::Vector3d a(packet.a[0][lane], packet.a[1][lane], packet.a[2][lane]);
+  const Eigen::Vector3d b(packet.b[0][lane], packet.b[1][lane], packet.b[2][lane]);
+  const Eigen::Vector3d c(packet.c[0][lane], packet.c[1][lane], packet.c[2][lane]);
+  return Hit{found.object, found.triangle, found.t, triangle_normal(a, b, c)};
 }
 
 }  // namespace
@@ -317,28 +352,23 @@ std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh
   return hits;
 }
 
-std::array<std::optional<Hit>, 4> first_hits_bvh4(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& origin,
-                                                  const std::array<Ray, 4>& rays, double min_t) {
-  Search searches[4];
-  trace_bundle(bvh, origin, rays, min_t, searches);
-  std::array<std::optional<Hit>, 4> hits;
-  for (int r = 0; r < 4; ++r) {
-    const Search& search = searches[r];
-    if (!search.found) continue;
-    const PreliminaryHit found{search.best_t, search.best_object, search.best_triangle};
-    if (search.best_packet == nullptr) {
-      hits[r] = complete_hit(scene, rays[r], found);
-      continue;
-    }
-    // The same corners, in the same order, as the scene's triangle: the same normal bits.
-    const BvhPacket& packet = *search.best_packet;
-    const int lane = search.best_lane;
-    const Eigen::Vector3d a(packet.a[0][lane], packet.a[1][lane], packet.a[2][lane]);
-    const Eigen::Vector3d b(packet.b[0][lane], packet.b[1][lane], packet.b[2][lane]);
-    const Eigen::Vector3d c(packet.c[0][lane], packet.c[1][lane], packet.c[2][lane]);
-    hits[r] = Hit{found.object, found.triangle, found.t, triangle_normal(a, b, c)};
+void first_hits_bvh(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& origin, std::span<const Ray> rays,
+                    double min_t, std::span<std::optional<Hit>> hits) {
+  if (hits.size() < rays.size()) throw std::invalid_argument("first_hits_bvh: fewer hits than rays");
+  std::size_t first = 0;
+  Search searches[8];
+  for (; first + 8 <= rays.size(); first += 8) {
+    trace_large_bundle(bvh, origin, rays.data() + first, min_t, searches);
+    for (int r = 0; r < 8; ++r) hits[first + r] = complete_search(scene, rays[first + r], searches[r]);
   }
-  return hits;
+  for (; first + 4 <= rays.size(); first += 4) {
+    trace_bundle(bvh, origin, {rays[first], rays[first + 1], rays[first + 2], rays[first + 3]}, min_t, searches);
+    for (int r = 0; r < 4; ++r) hits[first + r] = complete_search(scene, rays[first + r], searches[r]);
+  }
+  for (; first < rays.size(); ++first) {
+    const auto found = intersect_scene_bvh(bvh, rays[first], min_t);
+    hits[first] = found ? std::optional<Hit>(complete_hit(scene, rays[first], *found)) : std::nullopt;
+  }
 }
 
 std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh& bvh,

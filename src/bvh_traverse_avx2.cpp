@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cstring>
 #include <limits>
+#include <utility>
 
 #include "bvh_traverse_kernel.h"
 
@@ -157,10 +158,14 @@ void traverse_avx2(const SceneBvh& bvh, const Ray& ray, const TriangleRay& trian
   traverse_with(bvh, search, Avx2BoxTest(box_ray), Avx2LeafTest(ray, triangle_ray, min_t, search));
 }
 
-bool prepare_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays, double min_t,
-                                       TriangleRay* triangle_rays, Search* searches, BoxRay* box_rays) {
-  if (!origin.sound || bvh.nodes.empty() || !bvh.loose.empty() || !(min_t >= 0) || !(min_t <= 0x1p1000))
-    return false;
+namespace {
+
+// The number of rays set up side by side (the double lanes of an AVX2 register).
+constexpr int lanes = 4;
+
+// prepare_shared_origin_bundle_avx2 for four of its rays.
+bool prepare_four(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays, double min_t,
+                  TriangleRay* triangle_rays, Search* searches, BoxRay* box_rays) {
   // The four rays' direction components side by side, lane r for ray r.
   const __m256d dx = _mm256_setr_pd(rays[0].direction[0], rays[1].direction[0], rays[2].direction[0], rays[3].direction[0]);
   const __m256d dy = _mm256_setr_pd(rays[0].direction[1], rays[1].direction[1], rays[2].direction[1], rays[3].direction[1]);
@@ -178,7 +183,7 @@ bool prepare_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin& ori
   // The triangle test's axes, per ray for the indices (choose_triangle_axes) and
   // lane by lane for the components (the same choice with blends: building the
   // vectors from scalars written to memory would stall on store forwarding).
-  for (int r = 0; r < bundle_size; ++r) choose_triangle_axes(rays[r], triangle_rays[r]);
+  for (int r = 0; r < lanes; ++r) choose_triangle_axes(rays[r], triangle_rays[r]);
   const __m256d y_over_x = _mm256_cmp_pd(abs_y, abs_x, _CMP_GT_OQ);
   const __m256d z_largest = _mm256_cmp_pd(abs_z, _mm256_blendv_pd(abs_x, abs_y, y_over_x), _CMP_GT_OQ);
   // kz = 0: (kx, ky) = (1, 2); kz = 1: (2, 0); kz = 2: (0, 1); swapped when d[kz] < 0.
@@ -187,7 +192,7 @@ bool prepare_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin& ori
   const __m256d second = _mm256_blendv_pd(_mm256_blendv_pd(dz, dx, y_over_x), dy, z_largest);
   const __m256d swap = _mm256_cmp_pd(d_kz, _mm256_setzero_pd(), _CMP_LT_OQ);
   const __m256d d_kx = _mm256_blendv_pd(first, second, swap), d_ky = _mm256_blendv_pd(second, first, swap);
-  alignas(32) double shear_x[bundle_size], shear_y[bundle_size], shear_z[bundle_size], largest_of[bundle_size];
+  alignas(32) double shear_x[lanes], shear_y[lanes], shear_z[lanes], largest_of[lanes];
   _mm256_store_pd(shear_x, _mm256_div_pd(d_kx, d_kz));
   _mm256_store_pd(shear_y, _mm256_div_pd(d_ky, d_kz));
   _mm256_store_pd(shear_z, _mm256_div_pd(_mm256_set1_pd(1.0), d_kz));
@@ -199,13 +204,13 @@ bool prepare_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin& ori
   const __m256d unit = _mm256_castsi256_pd(_mm256_sub_epi64(_mm256_set1_epi64x(2046LL << 52), exponent_bits));
   const __m256d one = _mm256_set1_pd(1.0);
   const __m256d scaled[3] = {_mm256_mul_pd(dx, unit), _mm256_mul_pd(dy, unit), _mm256_mul_pd(dz, unit)};
-  alignas(32) double scaled_of[3][bundle_size], reciprocal_of[3][bundle_size];
+  alignas(32) double scaled_of[3][lanes], reciprocal_of[3][lanes];
   for (int axis = 0; axis < 3; ++axis) {
     _mm256_store_pd(scaled_of[axis], scaled[axis]);
     _mm256_store_pd(reciprocal_of[axis], _mm256_div_pd(one, scaled[axis]));
   }
-  int exponents[bundle_size];
-  for (int r = 0; r < bundle_size; ++r) exponents[r] = box_exponent(largest_of[r]);
+  int exponents[lanes];
+  for (int r = 0; r < lanes; ++r) exponents[r] = box_exponent(largest_of[r]);
 
   // The planes: intersect_plane's denominator (Eigen's dot: (x nx + y ny) + z nz), its
   // division and conditions per ray, keeping each ray's nearest plane hit (lower index on ties).
@@ -227,11 +232,11 @@ bool prepare_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin& ori
     best_t = _mm256_blendv_pd(best_t, t, better);
     best_object = _mm256_blendv_pd(best_object, object, better);
   }
-  alignas(32) double plane_t[bundle_size], plane_object[bundle_size];
+  alignas(32) double plane_t[lanes], plane_object[lanes];
   _mm256_store_pd(plane_t, best_t);
   _mm256_store_pd(plane_object, best_object);
 
-  for (int r = 0; r < bundle_size; ++r) {
+  for (int r = 0; r < lanes; ++r) {
     TriangleRay& triangle_ray = triangle_rays[r];
     triangle_ray.shear_x = shear_x[r], triangle_ray.shear_y = shear_y[r], triangle_ray.shear_z = shear_z[r];
     Search& search = searches[r];
@@ -246,15 +251,11 @@ bool prepare_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin& ori
   return true;
 }
 
-void traverse_bundle_avx2(const SceneBvh& bvh, const Ray* rays, const TriangleRay* triangle_rays, double min_t,
-                          Search* searches, const BoxRay* box_rays) {
-  const Avx2BoxTest box_tests[bundle_size] = {Avx2BoxTest(box_rays[0]), Avx2BoxTest(box_rays[1]),
-                                              Avx2BoxTest(box_rays[2]), Avx2BoxTest(box_rays[3])};
-  const Avx2LeafTest leaf_tests[bundle_size] = {
-      Avx2LeafTest(rays[0], triangle_rays[0], min_t, searches[0]),
-      Avx2LeafTest(rays[1], triangle_rays[1], min_t, searches[1]),
-      Avx2LeafTest(rays[2], triangle_rays[2], min_t, searches[2]),
-      Avx2LeafTest(rays[3], triangle_rays[3], min_t, searches[3])};
+template <int bundle_size, std::size_t... index>
+void traverse_bundle(const SceneBvh& bvh, const Ray* rays, const TriangleRay* triangle_rays, double min_t,
+                     Search* searches, const BoxRay* box_rays, std::index_sequence<index...>) {
+  const Avx2BoxTest box_tests[bundle_size] = {Avx2BoxTest(box_rays[index])...};
+  const Avx2LeafTest leaf_tests[bundle_size] = {Avx2LeafTest(rays[index], triangle_rays[index], min_t, searches[index])...};
   // Rays with bitwise the same origin and axis order (neighbouring viewing rays,
   // none parallel) subtract the same origin coordinate from the same corner
   // coordinate: the relative corners are the same doubles for all of them.
@@ -282,7 +283,29 @@ void traverse_bundle_avx2(const SceneBvh& bvh, const Ray* rays, const TriangleRa
     for (int r = 0; r < bundle_size; ++r)
       if (active >> r & 1) leaf_tests[r](first, count);
   };
-  traverse_bundle_with(bvh, searches, box_test, leaf_test);
+  traverse_bundle_with<bundle_size>(bvh, searches, box_test, leaf_test);
+}
+
+}  // namespace
+
+bool prepare_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin& origin, int count, const Ray* rays,
+                                       double min_t, TriangleRay* triangle_rays, Search* searches, BoxRay* box_rays) {
+  if (!origin.sound || bvh.nodes.empty() || !bvh.loose.empty() || !(min_t >= 0) || !(min_t <= 0x1p1000))
+    return false;
+  for (int first = 0; first < count; first += lanes)
+    if (!prepare_four(bvh, origin, rays + first, min_t, triangle_rays + first, searches + first, box_rays + first))
+      return false;
+  return true;
+}
+
+void traverse_bundle_avx2(const SceneBvh& bvh, int count, const Ray* rays, const TriangleRay* triangle_rays,
+                          double min_t, Search* searches, const BoxRay* box_rays) {
+  if (count == large_bundle)
+    traverse_bundle<large_bundle>(bvh, rays, triangle_rays, min_t, searches, box_rays,
+                                  std::make_index_sequence<large_bundle>());
+  else
+    traverse_bundle<small_bundle>(bvh, rays, triangle_rays, min_t, searches, box_rays,
+                                  std::make_index_sequence<small_bundle>());
 }
 
 }  // namespace raycast::detail

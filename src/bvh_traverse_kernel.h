@@ -181,8 +181,9 @@ inline void prefetch_child(const BvhNode* nodes, const BvhPacket* packets, std::
   for (std::size_t offset = 0; offset < bytes; offset += 64) __builtin_prefetch(first + offset);
 }
 
-// The number of rays of a bundle traced together.
-inline constexpr int bundle_size = 4;
+// The numbers of rays a bundle traces together: four (2 x 2 pixels) or eight (4 x 2).
+inline constexpr int small_bundle = 4;
+inline constexpr int large_bundle = 8;
 
 // The ordered walk of a bundle of rays together: every node is fetched once for the
 // whole bundle, each ray keeps its own entries, thresholds and hits.
@@ -190,7 +191,7 @@ inline constexpr int bundle_size = 4;
 // children it enters and their entry t (entries[r]); LeafTest(first, count, active)
 // tests a leaf's packets for the active rays. A child waits with each ray's entry;
 // it is opened when some ray's best hit does not rule it out.
-template <typename BoxTest, typename LeafTest>
+template <int bundle_size, typename BoxTest, typename LeafTest>
 inline void traverse_bundle_with(const SceneBvh& bvh, const Search* searches, const BoxTest& box_test,
                                  const LeafTest& leaf_test) {
   // A waiting child with each ray's entry (+inf where the ray does not enter it).
@@ -219,7 +220,7 @@ inline void traverse_bundle_with(const SceneBvh& bvh, const Search* searches, co
   unsigned active = (1u << bundle_size) - 1;
   while (true) {
     alignas(64) float entries[bundle_size][bvh_width];
-    unsigned masks[bundle_size] = {0, 0, 0, 0};
+    unsigned masks[bundle_size] = {};
     box_test(nodes[node], active, entries, masks);
     unsigned any = 0;
     for (int r = 0; r < bundle_size; ++r) any |= masks[r];
@@ -262,18 +263,20 @@ inline void traverse_bundle_with(const SceneBvh& bvh, const Search* searches, co
 void traverse_avx2(const SceneBvh& bvh, const Ray& ray, const TriangleRay& triangle_ray, double min_t,
                    Search& search, const BoxRay& box_ray);
 
-// prepare_ray for the four rays of a bundle that start at origin.origin bit for bit,
-// with their divisions and plane tests side by side (AVX2 only): each ray gets
-// exactly what prepare_ray gives it. Returns false, having decided nothing, when a
-// ray or the scene needs the general path (an unsound origin or direction, a zero
-// direction, min_t out of range, loose primitives, an empty tree).
-bool prepare_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays, double min_t,
-                                       TriangleRay* triangle_rays, Search* searches, BoxRay* box_rays);
+// prepare_ray for the rays of a bundle (count: small_bundle or large_bundle) that
+// start at origin.origin bit for bit, with their divisions and plane tests side by
+// side, four at a time (AVX2 only): each ray gets exactly what prepare_ray gives it.
+// Returns false when a ray or the scene needs the general path (an unsound origin or
+// direction, a zero direction, min_t out of range, loose primitives, an empty tree);
+// the outputs are then unfinished and the general path must redo them.
+bool prepare_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin& origin, int count, const Ray* rays,
+                                       double min_t, TriangleRay* triangle_rays, Search* searches, BoxRay* box_rays);
 
-// The walk of a bundle of rays together, each with its own box tests, thresholds
-// and leaf tests (AVX2 only): every node is fetched once for the whole bundle.
-void traverse_bundle_avx2(const SceneBvh& bvh, const Ray* rays, const TriangleRay* triangle_rays, double min_t,
-                          Search* searches, const BoxRay* box_rays);
+// The walk of a bundle of count rays (small_bundle or large_bundle) together, each
+// with its own box tests, thresholds and leaf tests (AVX2 only): every node is
+// fetched once for the whole bundle.
+void traverse_bundle_avx2(const SceneBvh& bvh, int count, const Ray* rays, const TriangleRay* triangle_rays,
+                          double min_t, Search* searches, const BoxRay* box_rays);
 
 // The traversal kernels, best first.
 enum class TraversalKernel { avx2, generic };

@@ -52,8 +52,11 @@ std::array<std::uint8_t, 3> normal_colour(const Eigen::Vector3d& normal) {
 
 namespace {
 
+// The pixels of a block, traced together: 4 x 2 (fewer at the image's right and bottom edges).
+constexpr int block_width = 4, block_height = 2, block_pixels = block_width * block_height;
+
 // Casts every pixel's viewing ray and fills the images. first_hits_of(rays, n, hits)
-// finds the first hits of n <= 4 neighbouring rays (a 2 x 2 block of pixels).
+// finds the first hits of n <= block_pixels neighbouring rays (a block of pixels).
 template <typename FirstHits>
 Images render_with(const Scene& scene, const RenderOptions& options, const FirstHits& first_hits_of) {
   const int width = options.width, height = options.height;
@@ -65,21 +68,21 @@ Images render_with(const Scene& scene, const RenderOptions& options, const First
   if (options.passes.normal) images.normal = make_image(width, height, 3);
 
   // Each pixel is written by exactly one task, so the images do not depend on how
-  // the work is shared among threads. Pixels go in 2 x 2 blocks (bands of two
+  // the work is shared among threads. Pixels go in blocks (bands of block_height
   // rows): neighbouring rays, which the BVH traces together.
-  const int bands = (height + 1) / 2;
+  const int bands = (height + block_height - 1) / block_height;
   tbb::parallel_for(tbb::blocked_range<int>(0, bands), [&](const tbb::blocked_range<int>& range) {
     // Declared once per task: a fresh array per block would be zeroed with a
-    // slow string store each time; resetting the four flags is enough.
-    std::array<std::optional<Hit>, 4> hits;
+    // slow string store each time; resetting the flags is enough.
+    std::array<std::optional<Hit>, block_pixels> hits;
     for (int band = range.begin(); band != range.end(); ++band) {
-      for (int j0 = 0; j0 < width; j0 += 2) {
-        std::array<Ray, 4> rays;
-        std::array<std::size_t, 4> pixels;
+      for (int j0 = 0; j0 < width; j0 += block_width) {
+        std::array<Ray, block_pixels> rays;
+        std::array<std::size_t, block_pixels> pixels;
         for (std::optional<Hit>& hit : hits) hit.reset();
         int n = 0;
-        for (int i = 2 * band; i < std::min(2 * band + 2, height); ++i)
-          for (int j = j0; j < std::min(j0 + 2, width); ++j) {
+        for (int i = block_height * band; i < std::min(block_height * (band + 1), height); ++i)
+          for (int j = j0; j < std::min(j0 + block_width, width); ++j) {
             rays[n] = viewing_ray(scene.camera, i, j, width, height);
             pixels[n++] = static_cast<std::size_t>(i) * width + j;
           }
@@ -107,16 +110,11 @@ double milliseconds_since(std::chrono::steady_clock::time_point start) {
 }  // namespace
 
 Images render(const Scene& scene, const SceneBvh& bvh, const RenderOptions& options) {
-  // Four neighbouring pixels go through the tree together (same answers, fewer
-  // fetches); what depends only on the eye, which all viewing rays share, is computed once.
+  // A block's pixels go through the tree together (same answers, fewer fetches);
+  // what depends only on the eye, which all viewing rays share, is computed once.
   const BvhOrigin eye = make_bvh_origin(bvh, scene.camera.eye);
-  return render_with(scene, options, [&](const std::array<Ray, 4>& rays, int n, std::array<std::optional<Hit>, 4>& hits) {
-    if (n == 4) {
-      hits = first_hits_bvh4(scene, bvh, eye, rays, 1.0);
-      return;
-    }
-    for (int k = 0; k < n; ++k)
-      if (const auto found = intersect_scene_bvh(bvh, rays[k], 1.0)) hits[k] = complete_hit(scene, rays[k], *found);
+  return render_with(scene, options, [&](const std::array<Ray, block_pixels>& rays, int n, std::array<std::optional<Hit>, block_pixels>& hits) {
+    first_hits_bvh(scene, bvh, eye, std::span<const Ray>(rays.data(), n), 1.0, hits);
   });
 }
 
@@ -125,7 +123,7 @@ Images render(const Scene& scene, const RenderOptions& options, RenderStats& sta
   stats = {};
   if (options.accelerator == Accelerator::exhaustive) {
     const auto start = std::chrono::steady_clock::now();
-    Images images = render_with(scene, options, [&](const std::array<Ray, 4>& rays, int n, std::array<std::optional<Hit>, 4>& hits) {
+    Images images = render_with(scene, options, [&](const std::array<Ray, block_pixels>& rays, int n, std::array<std::optional<Hit>, block_pixels>& hits) {
       for (int k = 0; k < n; ++k) hits[k] = first_hit(scene, rays[k], 1.0);
     });
     stats.render_ms = milliseconds_since(start);

@@ -35,7 +35,8 @@ using Eigen::Vector3d;
 std::uint64_t bits(double x) { return std::bit_cast<std::uint64_t>(x); }
 
 // Compares the fast path, one ray at a time and in bundles of four consecutive
-// rays (with normals from the scene and from first_hits_bvh4), with the exact path on every ray; returns the number of rays that hit
+// rays (normals from the scene), and through first_hits_bvh in runs of 8, 4 and 1,
+// with the exact path on every ray; returns the number of rays that hit
 // something. The paths run in parallel over the rays; the comparison is serial.
 int expect_same_hits(const Scene& scene, const SceneBvh& bvh, const std::vector<Ray>& rays,
                      double min_t, const std::string& what) {
@@ -50,10 +51,15 @@ int expect_same_hits(const Scene& scene, const SceneBvh& bvh, const std::vector<
     const auto found = intersect_scene_bvh4(bvh, four, min_t);
     for (int r = 0; r < 4; ++r)
       if (found[r]) bundled[4 * group + r] = complete_hit(scene, four[r], *found[r]);
-    const auto complete = first_hits_bvh4(scene, bvh, make_bvh_origin(bvh, four[0].origin), four, min_t);
-    for (int r = 0; r < 4; ++r) completed[4 * group + r] = complete[r];
   });
-  for (std::size_t k = rays.size() / 4 * 4; k < rays.size(); ++k) bundled[k] = completed[k] = actual[k];
+  for (std::size_t k = rays.size() / 4 * 4; k < rays.size(); ++k) bundled[k] = actual[k];
+  // first_hits_bvh on runs of 8, 4 and single rays, from the origin of the run's first ray.
+  const std::size_t runs[] = {8, 8, 4, 8, 1, 4, 3};
+  for (std::size_t first = 0, run = 0; first < rays.size(); first += runs[run % std::size(runs)], ++run) {
+    const std::size_t size = std::min(runs[run % std::size(runs)], rays.size() - first);
+    first_hits_bvh(scene, bvh, make_bvh_origin(bvh, rays[first].origin), std::span(rays).subspan(first, size),
+                   min_t, std::span(completed).subspan(first, size));
+  }
   auto describe = [](const std::optional<Hit>& hit) {
     if (!hit) return std::string("miss");
     return std::to_string(hit->object) + "/" + std::to_string(hit->triangle) + " t=" + std::to_string(hit->t);
@@ -74,7 +80,7 @@ int expect_same_hits(const Scene& scene, const SceneBvh& bvh, const std::vector<
     }
     if (!same_hit(expected[k], completed[k])) {
       ++failures;
-      ADD_FAILURE() << what << ": ray " << k << " through first_hits_bvh4: exact " << describe(expected[k])
+      ADD_FAILURE() << what << ": ray " << k << " through first_hits_bvh: exact " << describe(expected[k])
                     << ", fast " << describe(completed[k]);
     }
     bool same = expected[k].has_value() == actual[k].has_value();

@@ -9,6 +9,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <optional>
+#include <span>
 #include <vector>
 
 #include "raycast/first_hit.h"
@@ -112,12 +113,15 @@ std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh
                                                                    const std::array<Ray, 4>& rays,
                                                                    double min_t);
 
-// The complete first hits of four rays, normals included: exactly what
-// first_hit(scene, ray, min_t) returns for each (bvh built from scene). Faster than
-// completing intersect_scene_bvh4's hits with complete_hit: a triangle's normal is
-// computed from the corners the leaf test has just read, not fetched from the scene.
-std::array<std::optional<Hit>, 4> first_hits_bvh4(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& origin,
-                                                  const std::array<Ray, 4>& rays, double min_t);
+// The complete first hits of rays (normals included) into hits[k] for rays[k]:
+// exactly what first_hit(scene, ray, min_t) returns for each (bvh built from
+// scene). Rays from origin.origin go through the tree eight (then four) at a
+// time, so give neighbouring viewing rays in runs (a 4 x 2 block of pixels is a
+// good run); any rays are accepted. Faster than completing intersect_scene_bvh4's
+// hits with complete_hit: a triangle's normal comes from the corners the leaf test
+// has just read, not from the scene. Throws std::invalid_argument when hits is shorter than rays.
+void first_hits_bvh(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& origin, std::span<const Ray> rays,
+                    double min_t, std::span<std::optional<Hit>> hits);
 
 // Bytes held by the acceleration structure (nodes, primitives, lists).
 std::size_t bvh_memory_bytes(const SceneBvh& bvh);
