@@ -194,12 +194,14 @@ inline constexpr int large_bundle = 8;
 template <int bundle_size, typename BoxTest, typename LeafTest>
 inline void traverse_bundle_with(const SceneBvh& bvh, const Search* searches, const BoxTest& box_test,
                                  const LeafTest& leaf_test) {
-  // A waiting child with each ray's entry (+inf where the ray does not enter it).
+  // A waiting child with the rays that enter it and their entries.
   struct BundleEntry {
     std::int32_t child;
     std::uint32_t count;
-    float key;  // the smallest entry: the bundle's visiting order
-    float entry[bundle_size];
+    float key;       // the smallest entry: the bundle's visiting order
+    unsigned rays;   // bit r: ray r enters the child (a ray that does not must never open it,
+                     // even before it has a hit to prune with)
+    float entry[bundle_size];  // +inf where the ray does not enter it
   };
   constexpr float infinity = std::numeric_limits<float>::infinity();
   TraversalStack<BundleEntry, 128> stack_room(bvh);
@@ -208,12 +210,12 @@ inline void traverse_bundle_with(const SceneBvh& bvh, const Search* searches, co
   const BvhNode* nodes = bvh.nodes.data();
   const BvhPacket* packets = bvh.packets.data();
 
-  // Which rays of the bundle are still alive for an entry, given their best hits.
-  auto alive_rays = [&](const float* entry) {
+  // Which rays of the bundle still need a waiting child, given their best hits.
+  auto alive_rays = [&](const BundleEntry& waiting) {
     unsigned active = 0;
     for (int r = 0; r < bundle_size; ++r)
-      if (!(entry[r] > searches[r].best_threshold * alive_factor)) active |= 1u << r;
-    return active;
+      if (!(waiting.entry[r] > searches[r].best_threshold * alive_factor)) active |= 1u << r;
+    return active & waiting.rays;
   };
 
   std::int32_t node = 0;
@@ -229,10 +231,12 @@ inline void traverse_bundle_with(const SceneBvh& bvh, const Search* searches, co
     while (any != 0) {
       const int slot = __builtin_ctz(any);
       any &= any - 1;
-      BundleEntry item{current.child[slot], current.count[slot], infinity, {}};
+      BundleEntry item{current.child[slot], current.count[slot], infinity, 0, {}};
       prefetch_child(nodes, packets, item.child, item.count);
       for (int r = 0; r < bundle_size; ++r) {
-        item.entry[r] = (masks[r] >> slot & 1) ? entries[r][slot] : infinity;
+        const bool enters = (masks[r] >> slot & 1) != 0;
+        item.entry[r] = enters ? entries[r][slot] : infinity;
+        item.rays |= static_cast<unsigned>(enters) << r;
         item.key = std::min(item.key, item.entry[r]);
       }
       int k = size++;
@@ -246,7 +250,7 @@ inline void traverse_bundle_with(const SceneBvh& bvh, const Search* searches, co
     while (true) {
       if (size == 0) return;
       const BundleEntry& next = stack[--size];
-      active = alive_rays(next.entry);
+      active = alive_rays(next);
       if (active == 0) continue;
       if (next.count == 0) {
         node = next.child;
