@@ -50,6 +50,12 @@ double peak_memory_bytes() {
   return 0;
 }
 
+// The median of some timings.
+double median(std::vector<double> times) {
+  std::sort(times.begin(), times.end());
+  return times[times.size() / 2];
+}
+
 // The median of n timed runs of f.
 double median_ms(int n, const std::function<void()>& f) {
   std::vector<double> times;
@@ -58,8 +64,24 @@ double median_ms(int n, const std::function<void()>& f) {
     f();
     times.push_back(milliseconds_since(start));
   }
-  std::sort(times.begin(), times.end());
-  return times[times.size() / 2];
+  return median(times);
+}
+
+// Median render times of several backends measured side by side: one untimed
+// warm-up render each, then `rounds` rounds in which every backend renders once,
+// so that the machine's drifts (frequency, other load) fall on all of them alike.
+std::vector<double> interleaved_medians_ms(int rounds, const std::vector<std::function<void()>>& renders) {
+  for (const auto& render : renders) render();
+  std::vector<std::vector<double>> times(renders.size());
+  for (int round = 0; round < rounds; ++round)
+    for (std::size_t k = 0; k < renders.size(); ++k) {
+      const auto start = Clock::now();
+      renders[k]();
+      times[k].push_back(milliseconds_since(start));
+    }
+  std::vector<double> medians;
+  for (const auto& backend : times) medians.push_back(median(backend));
+  return medians;
 }
 
 struct BenchScene {
@@ -170,34 +192,40 @@ int main(int argc, char** argv) {
     const double triangles = static_cast<double>(raycast::count_triangles(scene));
     nlohmann::ordered_json row = {{"scene", bench_scene.name}, {"triangles", triangles}};
 
-    // raycast: build once, render `repeat` times.
+    // raycast alone: its build time and peak memory (the build and one render).
     reset_peak_memory();
     auto start = Clock::now();
     raycast::SceneBvh bvh = raycast::build_scene_bvh(scene);
     const double build_ms = milliseconds_since(start);
-    raycast::Images ours;
-    const double render_ms = median_ms(repeat, [&] { ours = raycast::render(scene, bvh, options); });
+    raycast::Images ours = raycast::render(scene, bvh, options);
     const double peak = peak_memory_bytes();
     const double accel_bytes = static_cast<double>(raycast::bvh_memory_bytes(bvh));
-    bvh = {};
     row["build_ms"] = build_ms;
-    row["render_ms"] = render_ms;
-    row["mrays_per_s"] = mrays(render_ms);
     row["peak_bytes"] = peak;
     row["accel_bytes_per_triangle"] = triangles > 0 ? accel_bytes / triangles : 0;
 
-    double embree_build_ms = 0, single_ms = 0, packet_ms = 0, embree_peak = 0, embree_bytes = 0;
+    const auto render_ours = [&] { ours = raycast::render(scene, bvh, options); };
+    double render_ms = 0, embree_build_ms = 0, single_ms = 0, packet_ms = 0, embree_peak = 0, embree_bytes = 0;
     long long id_off = 0;
     if (embree) {
+      // Embree alone, likewise (raycast's tree set aside meanwhile and rebuilt after).
+      bvh = {};
       reset_peak_memory();
       start = Clock::now();
       auto e = raycast::bench::build_embree_scene(scene, threads);
       embree_build_ms = milliseconds_since(start);
-      raycast::Images theirs;
-      single_ms = median_ms(repeat, [&] { theirs = raycast::bench::render_embree(scene, *e, options, EmbreeMode::single); });
-      packet_ms = median_ms(repeat, [&] { theirs = raycast::bench::render_embree(scene, *e, options, EmbreeMode::packet16); });
+      raycast::Images theirs = raycast::bench::render_embree(scene, *e, options, EmbreeMode::single);
+      theirs = {};  // one set of images at a time, as for raycast
+      theirs = raycast::bench::render_embree(scene, *e, options, EmbreeMode::packet16);
       embree_peak = peak_memory_bytes();
       embree_bytes = static_cast<double>(raycast::bench::embree_memory_bytes(*e));
+      bvh = raycast::build_scene_bvh(scene);
+      // Then the render times side by side.
+      const auto medians = interleaved_medians_ms(
+          repeat, {render_ours,
+                   [&] { theirs = raycast::bench::render_embree(scene, *e, options, EmbreeMode::single); },
+                   [&] { theirs = raycast::bench::render_embree(scene, *e, options, EmbreeMode::packet16); }});
+      render_ms = medians[0], single_ms = medians[1], packet_ms = medians[2];
       id_off = differing_pixels(ours.id, theirs.id);
       row["embree_build_ms"] = embree_build_ms;
       row["embree_single_render_ms"] = single_ms;
@@ -207,7 +235,12 @@ int main(int argc, char** argv) {
       row["embree_peak_bytes"] = embree_peak;
       row["embree_bytes_per_triangle"] = triangles > 0 ? embree_bytes / triangles : 0;
       row["embree_id_pixels_differing_from_exact"] = id_off;
+    } else {
+      render_ms = interleaved_medians_ms(repeat, {render_ours})[0];
     }
+    bvh = {};
+    row["render_ms"] = render_ms;
+    row["mrays_per_s"] = mrays(render_ms);
 
     // The exhaustive loop, on small scenes only, at a quarter of the size (rays/s does not depend on it).
     double exhaustive_mrays = 0;
