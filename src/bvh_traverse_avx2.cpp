@@ -31,6 +31,21 @@ struct Avx2BoxTest {
     min_threshold = _mm256_set1_ps(r.min_threshold);
   }
 
+  // The same test, writing +inf for the children the ray does not enter.
+  unsigned masked(const BvhNode& node, float best_threshold, float* entries) const {
+    const float* base = node.lower_x;
+    __m256 entry = min_threshold, exit = _mm256_set1_ps(best_threshold);
+    for (int axis = 0; axis < 3; ++axis) {
+      const __m256 near = _mm256_load_ps(base + near_offset[axis]);
+      const __m256 far = _mm256_load_ps(base + far_offset[axis]);
+      entry = _mm256_max_ps(entry, _mm256_mul_ps(_mm256_sub_ps(near, origin_near[axis]), inverse[axis]));
+      exit = _mm256_min_ps(exit, _mm256_mul_ps(_mm256_sub_ps(far, origin_far[axis]), inverse[axis]));
+    }
+    const __m256 alive = _mm256_cmp_ps(entry, _mm256_mul_ps(exit, _mm256_set1_ps(alive_factor)), _CMP_LE_OQ);
+    _mm256_store_ps(entries, _mm256_blendv_ps(_mm256_set1_ps(std::numeric_limits<float>::infinity()), entry, alive));
+    return static_cast<unsigned>(_mm256_movemask_ps(alive));
+  }
+
   unsigned operator()(const BvhNode& node, float best_threshold, float* entries) const {
     const float* base = node.lower_x;
     __m256 entry = min_threshold, exit = _mm256_set1_ps(best_threshold);
@@ -251,6 +266,87 @@ bool prepare_four(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays,
   return true;
 }
 
+// One child waiting in the bundle walk: each ray's entry t in one register.
+struct alignas(32) Waiting {
+  __m256 entry;  // lane r: ray r's entry, +inf where the ray does not enter the child
+  std::int32_t child;
+  std::uint32_t count;  // > 0: a leaf of this many packets
+  float key;            // the smallest entry: the bundle's visiting order
+};
+
+// The ordered walk of a bundle of up to 8 rays (one float lane each): every node is
+// fetched once for the whole bundle; each ray keeps its own entries, thresholds and
+// hits. A child waits with every ray's entry (+inf for rays that do not enter it,
+// which therefore never open it) and is opened for the rays whose best hit does
+// not rule it out; leaves are tested at once for those rays.
+template <int bundle_size, typename LeafTest>
+void walk_bundle(const SceneBvh& bvh, const Search* searches, const Avx2BoxTest* box_tests,
+                 const LeafTest& leaf_test) {
+  static_assert(bundle_size <= 8, "one float lane per ray");
+  const __m256 infinity = _mm256_set1_ps(std::numeric_limits<float>::infinity());
+  const __m256 largest_limit = _mm256_set1_ps(std::numeric_limits<float>::max());
+  // Per ray, the largest entry still worth opening: best t (box space, rounded up)
+  // times the slack factor, kept finite so that +inf entries never pass.
+  alignas(32) float thresholds[8] = {};
+  const auto limits = [&] {
+    for (int r = 0; r < bundle_size; ++r) thresholds[r] = searches[r].best_threshold;
+    return _mm256_min_ps(_mm256_mul_ps(_mm256_load_ps(thresholds), _mm256_set1_ps(alive_factor)), largest_limit);
+  };
+  const __m256i rows = _mm256_setr_epi32(0, 8, 16, 24, 32, 40, 48, 56);
+
+  TraversalStack<Waiting, 128> stack_room(bvh);
+  Waiting* stack = stack_room.data();
+  int size = 0;
+  const BvhNode* nodes = bvh.nodes.data();
+  const BvhPacket* packets = bvh.packets.data();
+  __m256 limit = limits();
+  std::int32_t node = 0;
+  unsigned active = (1u << bundle_size) - 1;
+  while (true) {
+    // Row r: ray r's entries into the 8 children (+inf where it does not enter).
+    alignas(32) float entries[8][bvh_width];
+    unsigned any = 0;
+    for (int r = 0; r < 8; ++r) {
+      if (r < bundle_size && (active >> r & 1))
+        any |= box_tests[r].masked(nodes[node], searches[r].best_threshold, entries[r]);
+      else
+        _mm256_store_ps(entries[r], infinity);
+    }
+    const BvhNode& current = nodes[node];
+    const int first = size;
+    while (any != 0) {
+      const int slot = __builtin_ctz(any);
+      any &= any - 1;
+      // Column slot: every ray's entry into this child.
+      const __m256 entry = _mm256_i32gather_ps(&entries[0][slot], rows, 4);
+      __m128 low = _mm_min_ps(_mm256_castps256_ps128(entry), _mm256_extractf128_ps(entry, 1));
+      low = _mm_min_ps(low, _mm_movehl_ps(low, low));
+      low = _mm_min_ss(low, _mm_movehdup_ps(low));
+      const Waiting item{entry, current.child[slot], current.count[slot], _mm_cvtss_f32(low)};
+      prefetch_child(nodes, packets, item.child, item.count);
+      int k = size++;
+      while (k > first && stack[k - 1].key < item.key) {
+        stack[k] = stack[k - 1];
+        --k;
+      }
+      stack[k] = item;
+    }
+    // Take the nearest waiting child that some ray still needs; test leaves at once.
+    while (true) {
+      if (size == 0) return;
+      const Waiting& next = stack[--size];
+      active = static_cast<unsigned>(_mm256_movemask_ps(_mm256_cmp_ps(next.entry, limit, _CMP_LE_OQ)));
+      if (active == 0) continue;
+      if (next.count == 0) {
+        node = next.child;
+        break;
+      }
+      leaf_test(packets + next.child, next.count, active);
+      limit = limits();
+    }
+  }
+}
+
 template <int bundle_size, std::size_t... index>
 void traverse_bundle(const SceneBvh& bvh, const Ray* rays, const TriangleRay* triangle_rays, double min_t,
                      Search* searches, const BoxRay* box_rays, std::index_sequence<index...>) {
@@ -266,10 +362,6 @@ void traverse_bundle(const SceneBvh& bvh, const Ray* rays, const TriangleRay* tr
                      t.ky == triangle_rays[0].ky && t.kz == triangle_rays[0].kz &&
                      std::memcmp(t.origin, triangle_rays[0].origin, sizeof t.origin) == 0;
   }
-  const auto box_test = [&](const BvhNode& node, unsigned active, float (*entries)[bvh_width], unsigned* masks) {
-    for (int r = 0; r < bundle_size; ++r)
-      if (active >> r & 1) masks[r] = box_tests[r](node, searches[r].best_threshold, entries[r]);
-  };
   const auto leaf_test = [&](const BvhPacket* first, std::uint32_t count, unsigned active) {
     if (shared_corners && !(count & leaf_has_spheres)) {
       // Corners relative to the shared origin once per packet, then each live ray's test.
@@ -283,7 +375,7 @@ void traverse_bundle(const SceneBvh& bvh, const Ray* rays, const TriangleRay* tr
     for (int r = 0; r < bundle_size; ++r)
       if (active >> r & 1) leaf_tests[r](first, count);
   };
-  traverse_bundle_with<bundle_size>(bvh, searches, box_test, leaf_test);
+  walk_bundle<bundle_size>(bvh, searches, box_tests, leaf_test);
 }
 
 }  // namespace
