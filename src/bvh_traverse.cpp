@@ -308,20 +308,20 @@ void trace_bundle(const SceneBvh& bvh, const BvhOrigin& origin, const std::array
     if (walks[r]) walk(bvh, rays[r], min_t, triangle_rays[r], searches[r], box_rays[r]);
 }
 
-// The searches of eight rays: one large bundle when they can take it together, else two of four.
+// The searches of sixteen rays: one large bundle when they can take it together, else four of four.
 void trace_large_bundle(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays, double min_t,
                         Search* searches) {
-  static_assert(detail::large_bundle == 8);
+  static_assert(detail::large_bundle == 16);
 #ifdef RAYCAST_HAVE_SIMD_KERNELS
-  TriangleRay triangle_rays[8];
-  BoxRay box_rays[8];
-  if (chosen_kernel() == TraversalKernel::avx2 && all_start_at(rays, 8, origin.origin) &&
-      detail::prepare_shared_origin_bundle_avx2(bvh, origin, 8, rays, min_t, triangle_rays, searches, box_rays)) {
-    detail::traverse_bundle_avx2(bvh, 8, rays, triangle_rays, min_t, searches, box_rays);
+  TriangleRay triangle_rays[16];
+  BoxRay box_rays[16];
+  if (chosen_kernel() == TraversalKernel::avx2 && all_start_at(rays, 16, origin.origin) &&
+      detail::prepare_shared_origin_bundle_avx2(bvh, origin, 16, rays, min_t, triangle_rays, searches, box_rays)) {
+    detail::traverse_bundle_avx2(bvh, 16, rays, triangle_rays, min_t, searches, box_rays);
     return;
   }
 #endif
-  for (int first = 0; first < 8; first += 4)
+  for (int first = 0; first < 16; first += 4)
     trace_bundle(bvh, origin, {rays[first], rays[first + 1], rays[first + 2], rays[first + 3]}, min_t,
                  searches + first);
 }
@@ -356,10 +356,10 @@ void first_hits_bvh(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& or
                     double min_t, std::span<std::optional<Hit>> hits) {
   if (hits.size() < rays.size()) throw std::invalid_argument("first_hits_bvh: fewer hits than rays");
   std::size_t first = 0;
-  Search searches[8];
-  for (; first + 8 <= rays.size(); first += 8) {
+  Search searches[16];
+  for (; first + 16 <= rays.size(); first += 16) {
     trace_large_bundle(bvh, origin, rays.data() + first, min_t, searches);
-    for (int r = 0; r < 8; ++r) hits[first + r] = complete_search(scene, rays[first + r], searches[r]);
+    for (int r = 0; r < 16; ++r) hits[first + r] = complete_search(scene, rays[first + r], searches[r]);
   }
   for (; first + 4 <= rays.size(); first += 4) {
     trace_bundle(bvh, origin, {rays[first], rays[first + 1], rays[first + 2], rays[first + 3]}, min_t, searches);

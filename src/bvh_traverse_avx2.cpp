@@ -266,47 +266,51 @@ bool prepare_four(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays,
   return true;
 }
 
-// One child waiting in the bundle walk: each ray's entry t in one register.
+// One child waiting in the bundle walk: each ray's entry t, eight rays per register.
+template <int groups>
 struct alignas(32) Waiting {
-  __m256 entry;  // lane r: ray r's entry, +inf where the ray does not enter the child
+  __m256 entry[groups];  // lane r of group g: ray 8 g + r's entry, +inf where it does not enter the child
   std::int32_t child;
   std::uint32_t count;  // > 0: a leaf of this many packets
   float key;            // the smallest entry: the bundle's visiting order
 };
 
-// The ordered walk of a bundle of up to 8 rays (one float lane each): every node is
-// fetched once for the whole bundle; each ray keeps its own entries, thresholds and
-// hits. A child waits with every ray's entry (+inf for rays that do not enter it,
-// which therefore never open it) and is opened for the rays whose best hit does
-// not rule it out; leaves are tested at once for those rays.
+// The ordered walk of a bundle of up to 16 rays (one float lane each, eight to a
+// register): every node is fetched once for the whole bundle; each ray keeps its
+// own entries, thresholds and hits. A child waits with every ray's entry (+inf for
+// rays that do not enter it, which therefore never open it) and is opened for the
+// rays whose best hit does not rule it out; leaves are tested at once for those rays.
 template <int bundle_size, typename LeafTest>
 void walk_bundle(const SceneBvh& bvh, const Search* searches, const Avx2BoxTest* box_tests,
                  const LeafTest& leaf_test) {
-  static_assert(bundle_size <= 8, "one float lane per ray");
+  constexpr int groups = (bundle_size + 7) / 8, lanes = 8 * groups;
   const __m256 infinity = _mm256_set1_ps(std::numeric_limits<float>::infinity());
   const __m256 largest_limit = _mm256_set1_ps(std::numeric_limits<float>::max());
+  static_assert(bundle_size <= 16, "an active mask of 16 bits, two registers of entries");
   // Per ray, the largest entry still worth opening: best t (box space, rounded up)
   // times the slack factor, kept finite so that +inf entries never pass.
-  alignas(32) float thresholds[8] = {};
-  const auto limits = [&] {
+  alignas(32) float thresholds[lanes] = {};
+  __m256 limit[groups];
+  const auto load_limits = [&] {
     for (int r = 0; r < bundle_size; ++r) thresholds[r] = searches[r].best_threshold;
-    return _mm256_min_ps(_mm256_mul_ps(_mm256_load_ps(thresholds), _mm256_set1_ps(alive_factor)), largest_limit);
+    for (int g = 0; g < groups; ++g)
+      limit[g] = _mm256_min_ps(_mm256_mul_ps(_mm256_load_ps(thresholds + 8 * g), _mm256_set1_ps(alive_factor)), largest_limit);
   };
   const __m256i rows = _mm256_setr_epi32(0, 8, 16, 24, 32, 40, 48, 56);
 
-  TraversalStack<Waiting, 128> stack_room(bvh);
-  Waiting* stack = stack_room.data();
+  TraversalStack<Waiting<groups>, 128> stack_room(bvh);
+  Waiting<groups>* stack = stack_room.data();
   int size = 0;
   const BvhNode* nodes = bvh.nodes.data();
   const BvhPacket* packets = bvh.packets.data();
-  __m256 limit = limits();
+  load_limits();
   std::int32_t node = 0;
   unsigned active = (1u << bundle_size) - 1;
   while (true) {
     // Row r: ray r's entries into the 8 children (+inf where it does not enter).
-    alignas(32) float entries[8][bvh_width];
+    alignas(32) float entries[lanes][bvh_width];
     unsigned any = 0;
-    for (int r = 0; r < 8; ++r) {
+    for (int r = 0; r < lanes; ++r) {
       if (r < bundle_size && (active >> r & 1))
         any |= box_tests[r].masked(nodes[node], searches[r].best_threshold, entries[r]);
       else
@@ -318,11 +322,16 @@ void walk_bundle(const SceneBvh& bvh, const Search* searches, const Avx2BoxTest*
       const int slot = __builtin_ctz(any);
       any &= any - 1;
       // Column slot: every ray's entry into this child.
-      const __m256 entry = _mm256_i32gather_ps(&entries[0][slot], rows, 4);
-      __m128 low = _mm_min_ps(_mm256_castps256_ps128(entry), _mm256_extractf128_ps(entry, 1));
+      Waiting<groups> item;
+      __m256 smallest = infinity;
+      for (int g = 0; g < groups; ++g) {
+        item.entry[g] = _mm256_i32gather_ps(&entries[8 * g][slot], rows, 4);
+        smallest = _mm256_min_ps(smallest, item.entry[g]);
+      }
+      __m128 low = _mm_min_ps(_mm256_castps256_ps128(smallest), _mm256_extractf128_ps(smallest, 1));
       low = _mm_min_ps(low, _mm_movehl_ps(low, low));
       low = _mm_min_ss(low, _mm_movehdup_ps(low));
-      const Waiting item{entry, current.child[slot], current.count[slot], _mm_cvtss_f32(low)};
+      item.child = current.child[slot], item.count = current.count[slot], item.key = _mm_cvtss_f32(low);
       prefetch_child(nodes, packets, item.child, item.count);
       int k = size++;
       while (k > first && stack[k - 1].key < item.key) {
@@ -334,15 +343,17 @@ void walk_bundle(const SceneBvh& bvh, const Search* searches, const Avx2BoxTest*
     // Take the nearest waiting child that some ray still needs; test leaves at once.
     while (true) {
       if (size == 0) return;
-      const Waiting& next = stack[--size];
-      active = static_cast<unsigned>(_mm256_movemask_ps(_mm256_cmp_ps(next.entry, limit, _CMP_LE_OQ)));
+      const Waiting<groups>& next = stack[--size];
+      active = 0;
+      for (int g = 0; g < groups; ++g)
+        active |= static_cast<unsigned>(_mm256_movemask_ps(_mm256_cmp_ps(next.entry[g], limit[g], _CMP_LE_OQ))) << (8 * g);
       if (active == 0) continue;
       if (next.count == 0) {
         node = next.child;
         break;
       }
       leaf_test(packets + next.child, next.count, active);
-      limit = limits();
+      load_limits();
     }
   }
 }

@@ -181,9 +181,9 @@ inline void prefetch_child(const BvhNode* nodes, const BvhPacket* packets, std::
   for (std::size_t offset = 0; offset < bytes; offset += 64) __builtin_prefetch(first + offset);
 }
 
-// The numbers of rays a bundle traces together: four (2 x 2 pixels) or eight (4 x 2).
+// The numbers of rays a bundle traces together: four (2 x 2 pixels) or sixteen (4 x 4).
 inline constexpr int small_bundle = 4;
-inline constexpr int large_bundle = 8;
+inline constexpr int large_bundle = 16;
 
 }  // namespace
 

@@ -52,8 +52,8 @@ std::array<std::uint8_t, 3> normal_colour(const Eigen::Vector3d& normal) {
 
 namespace {
 
-// The pixels of a block, traced together: 4 x 2 (fewer at the image's right and bottom edges).
-constexpr int block_width = 4, block_height = 2, block_pixels = block_width * block_height;
+// The pixels of a block, traced together: 4 x 4 (fewer at the image's right and bottom edges).
+constexpr int block_width = 4, block_height = 4, block_pixels = block_width * block_height;
 
 // Casts every pixel's viewing ray and fills the images. first_hits_of(rays, n, hits)
 // finds the first hits of n <= block_pixels neighbouring rays (a block of pixels).

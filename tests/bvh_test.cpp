@@ -35,7 +35,7 @@ using Eigen::Vector3d;
 std::uint64_t bits(double x) { return std::bit_cast<std::uint64_t>(x); }
 
 // Compares the fast path, one ray at a time and in bundles of four consecutive
-// rays (normals from the scene), and through first_hits_bvh in runs of 8, 4 and 1,
+// rays (normals from the scene), and through first_hits_bvh in runs of 16, 4 and 1,
 // with the exact path on every ray; returns the number of rays that hit
 // something. The paths run in parallel over the rays; the comparison is serial.
 int expect_same_hits(const Scene& scene, const SceneBvh& bvh, const std::vector<Ray>& rays,
@@ -53,8 +53,8 @@ int expect_same_hits(const Scene& scene, const SceneBvh& bvh, const std::vector<
       if (found[r]) bundled[4 * group + r] = complete_hit(scene, four[r], *found[r]);
   });
   for (std::size_t k = rays.size() / 4 * 4; k < rays.size(); ++k) bundled[k] = actual[k];
-  // first_hits_bvh on runs of 8, 4 and single rays, from the origin of the run's first ray.
-  const std::size_t runs[] = {8, 8, 4, 8, 1, 4, 3};
+  // first_hits_bvh on runs of 16, 4 and single rays (and lengths between), from the origin of the run's first ray.
+  const std::size_t runs[] = {16, 16, 4, 16, 1, 8, 3, 20};
   for (std::size_t first = 0, run = 0; first < rays.size(); first += runs[run % std::size(runs)], ++run) {
     const std::size_t size = std::min(runs[run % std::size(runs)], rays.size() - first);
     first_hits_bvh(scene, bvh, make_bvh_origin(bvh, rays[first].origin), std::span(rays).subspan(first, size),

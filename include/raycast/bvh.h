@@ -115,8 +115,8 @@ std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh
 
 // The complete first hits of rays (normals included) into hits[k] for rays[k]:
 // exactly what first_hit(scene, ray, min_t) returns for each (bvh built from
-// scene). Rays from origin.origin go through the tree eight (then four) at a
-// time, so give neighbouring viewing rays in runs (a 4 x 2 block of pixels is a
+// scene). Rays from origin.origin go through the tree sixteen (then four) at a
+// time, so give neighbouring viewing rays in runs (a 4 x 4 block of pixels is a
 // good run); any rays are accepted. Faster than completing intersect_scene_bvh4's
 // hits with complete_hit: a triangle's normal comes from the corners the leaf test
 // has just read, not from the scene. Throws std::invalid_argument when hits is shorter than rays.
