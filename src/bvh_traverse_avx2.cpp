@@ -280,8 +280,95 @@ struct alignas(32) Waiting {
 // own entries, thresholds and hits. A child waits with every ray's entry (+inf for
 // rays that do not enter it, which therefore never open it) and is opened for the
 // rays whose best hit does not rule it out; leaves are tested at once for those rays.
+// The box tests of a bundle whose rays share the origin's float brackets and go the
+// same way along every axis (neighbouring viewing rays, nearly always): the bound
+// minus origin differences are the same for all of them, so a node is tested child
+// by child with eight rays per register, and a first interval test over the
+// bundle's range of reciprocals skips the children that no ray can enter.
+template <int groups>
+struct SharedSlabTest {
+  int near_offset[3], far_offset[3];
+  float origin_near[3], origin_far[3];
+  __m256 inverse[groups][3], min_threshold[groups];
+  __m256 lowest_inverse[3], highest_inverse[3], lowest_min_threshold;
+
+  // Whether the rays qualify (else the per-ray tests are used).
+  static bool applies(const BoxRay* box_rays, int count) {
+    for (int r = 1; r < count; ++r)
+      for (int axis = 0; axis < 3; ++axis)
+        if (box_rays[r].near_offset[axis] != box_rays[0].near_offset[axis] ||
+            box_rays[r].origin_near[axis] != box_rays[0].origin_near[axis] ||
+            box_rays[r].origin_far[axis] != box_rays[0].origin_far[axis])
+          return false;
+    return true;
+  }
+
+  SharedSlabTest(const BoxRay* box_rays, int count) {
+    float lowest[3], highest[3], lowest_min = box_rays[0].min_threshold;
+    for (int axis = 0; axis < 3; ++axis) {
+      near_offset[axis] = box_rays[0].near_offset[axis], far_offset[axis] = box_rays[0].far_offset[axis];
+      origin_near[axis] = box_rays[0].origin_near[axis], origin_far[axis] = box_rays[0].origin_far[axis];
+      lowest[axis] = highest[axis] = box_rays[0].inverse[axis];
+    }
+    alignas(32) float lanes[3][8 * groups], minimum[8 * groups];
+    for (int r = 0; r < 8 * groups; ++r) {
+      const BoxRay& ray = box_rays[r < count ? r : 0];  // spare lanes copy ray 0 (never active)
+      for (int axis = 0; axis < 3; ++axis) {
+        lanes[axis][r] = ray.inverse[axis];
+        lowest[axis] = std::min(lowest[axis], ray.inverse[axis]);
+        highest[axis] = std::max(highest[axis], ray.inverse[axis]);
+      }
+      minimum[r] = ray.min_threshold;
+      lowest_min = std::min(lowest_min, ray.min_threshold);
+    }
+    for (int g = 0; g < groups; ++g) {
+      for (int axis = 0; axis < 3; ++axis) inverse[g][axis] = _mm256_load_ps(lanes[axis] + 8 * g);
+      min_threshold[g] = _mm256_load_ps(minimum + 8 * g);
+    }
+    for (int axis = 0; axis < 3; ++axis) {
+      lowest_inverse[axis] = _mm256_set1_ps(lowest[axis]);
+      highest_inverse[axis] = _mm256_set1_ps(highest[axis]);
+    }
+    lowest_min_threshold = _mm256_set1_ps(lowest_min);
+  }
+
+  // The node's near and far differences per axis (8 children each), and the
+  // children some ray may enter: for each ray, entry >= the interval's entry and
+  // exit <= the interval's exit (float products are monotonic in the reciprocal,
+  // so the extremes are at the range's ends), so no child the per-ray test keeps is lost.
+  unsigned candidates(const BvhNode& node, float highest_best, __m256* near, __m256* far) const {
+    const float* base = node.lower_x;
+    __m256 entry = lowest_min_threshold, exit = _mm256_set1_ps(highest_best);
+    for (int axis = 0; axis < 3; ++axis) {
+      near[axis] = _mm256_sub_ps(_mm256_load_ps(base + near_offset[axis]), _mm256_set1_ps(origin_near[axis]));
+      far[axis] = _mm256_sub_ps(_mm256_load_ps(base + far_offset[axis]), _mm256_set1_ps(origin_far[axis]));
+      entry = _mm256_max_ps(entry, _mm256_min_ps(_mm256_mul_ps(near[axis], lowest_inverse[axis]),
+                                                 _mm256_mul_ps(near[axis], highest_inverse[axis])));
+      exit = _mm256_min_ps(exit, _mm256_max_ps(_mm256_mul_ps(far[axis], lowest_inverse[axis]),
+                                               _mm256_mul_ps(far[axis], highest_inverse[axis])));
+    }
+    return static_cast<unsigned>(
+        _mm256_movemask_ps(_mm256_cmp_ps(entry, _mm256_mul_ps(exit, _mm256_set1_ps(alive_factor)), _CMP_LE_OQ)));
+  }
+
+  // One child against eight rays (group g): lane by lane Avx2BoxTest's operations on
+  // the same operands, so the same entries and the same verdicts. +inf where a ray
+  // does not enter the child or is not among the live lanes.
+  __m256 entries(int g, const float* near, const float* far, __m256 best, __m256 live, unsigned& mask) const {
+    __m256 entry = min_threshold[g], exit = best;
+    for (int axis = 0; axis < 3; ++axis) {
+      entry = _mm256_max_ps(entry, _mm256_mul_ps(_mm256_broadcast_ss(near + 8 * axis), inverse[g][axis]));
+      exit = _mm256_min_ps(exit, _mm256_mul_ps(_mm256_broadcast_ss(far + 8 * axis), inverse[g][axis]));
+    }
+    const __m256 alive =
+        _mm256_and_ps(_mm256_cmp_ps(entry, _mm256_mul_ps(exit, _mm256_set1_ps(alive_factor)), _CMP_LE_OQ), live);
+    mask = static_cast<unsigned>(_mm256_movemask_ps(alive));
+    return _mm256_blendv_ps(_mm256_set1_ps(std::numeric_limits<float>::infinity()), entry, alive);
+  }
+};
+
 template <int bundle_size, typename LeafTest>
-void walk_bundle(const SceneBvh& bvh, const Search* searches, const Avx2BoxTest* box_tests,
+void walk_bundle(const SceneBvh& bvh, const Search* searches, const BoxRay* box_rays, const Avx2BoxTest* box_tests,
                  const LeafTest& leaf_test) {
   constexpr int groups = (bundle_size + 7) / 8, lanes = 8 * groups;
   const __m256 infinity = _mm256_set1_ps(std::numeric_limits<float>::infinity());
@@ -290,11 +377,26 @@ void walk_bundle(const SceneBvh& bvh, const Search* searches, const Avx2BoxTest*
   // Per ray, the largest entry still worth opening: best t (box space, rounded up)
   // times the slack factor, kept finite so that +inf entries never pass.
   alignas(32) float thresholds[lanes] = {};
-  __m256 limit[groups];
+  __m256 best[groups], limit[groups];
+  float highest_best = 0;  // the largest best threshold of the bundle
   const auto load_limits = [&] {
-    for (int r = 0; r < bundle_size; ++r) thresholds[r] = searches[r].best_threshold;
-    for (int g = 0; g < groups; ++g)
-      limit[g] = _mm256_min_ps(_mm256_mul_ps(_mm256_load_ps(thresholds + 8 * g), _mm256_set1_ps(alive_factor)), largest_limit);
+    highest_best = 0;
+    for (int r = 0; r < bundle_size; ++r) {
+      thresholds[r] = searches[r].best_threshold;
+      highest_best = std::max(highest_best, thresholds[r]);
+    }
+    for (int g = 0; g < groups; ++g) {
+      best[g] = _mm256_load_ps(thresholds + 8 * g);
+      limit[g] = _mm256_min_ps(_mm256_mul_ps(best[g], _mm256_set1_ps(alive_factor)), largest_limit);
+    }
+  };
+  const bool shared_slabs = SharedSlabTest<groups>::applies(box_rays, bundle_size);
+  const SharedSlabTest<groups> slab_test(box_rays, bundle_size);
+  // Lane masks of the active rays, per group.
+  const auto live_lanes = [](unsigned active, int g) {
+    const __m256i bits = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
+    const __m256i mine = _mm256_and_si256(_mm256_set1_epi32(static_cast<int>(active >> (8 * g) & 0xff)), bits);
+    return _mm256_castsi256_ps(_mm256_cmpeq_epi32(mine, bits));
   };
   const __m256i rows = _mm256_setr_epi32(0, 8, 16, 24, 32, 40, 48, 56);
 
@@ -306,17 +408,63 @@ void walk_bundle(const SceneBvh& bvh, const Search* searches, const Avx2BoxTest*
   load_limits();
   std::int32_t node = 0;
   unsigned active = (1u << bundle_size) - 1;
-  while (true) {
+  // Pushes a child whose entries are filled in, keeping the children pushed since
+  // `first` sorted with the nearest on top (smallest: the lane-wise least entries).
+  const auto push = [&](Waiting<groups>& item, const BvhNode& current, int slot, __m256 smallest, int first) {
+    __m128 low = _mm_min_ps(_mm256_castps256_ps128(smallest), _mm256_extractf128_ps(smallest, 1));
+    low = _mm_min_ps(low, _mm_movehl_ps(low, low));
+    low = _mm_min_ss(low, _mm_movehdup_ps(low));
+    item.child = current.child[slot], item.count = current.count[slot], item.key = _mm_cvtss_f32(low);
+    prefetch_child(nodes, packets, item.child, item.count);
+    int k = size++;
+    while (k > first && stack[k - 1].key < item.key) {
+      stack[k] = stack[k - 1];
+      --k;
+    }
+    stack[k] = item;
+  };
+
+  // Opens a node for the active rays through the shared-slab tests: pushes the live
+  // children, nearest first.
+  const auto open_shared = [&](const BvhNode& current) {
+    __m256 near[3], far[3];
+    unsigned any = slab_test.candidates(current, highest_best, near, far);
+    if (any == 0) return;
+    alignas(32) float near_of[3][bvh_width], far_of[3][bvh_width];
+    for (int axis = 0; axis < 3; ++axis) {
+      _mm256_store_ps(near_of[axis], near[axis]);
+      _mm256_store_ps(far_of[axis], far[axis]);
+    }
+    __m256 live[groups];
+    for (int g = 0; g < groups; ++g) live[g] = live_lanes(active, g);
+    const int first = size;
+    while (any != 0) {
+      const int slot = __builtin_ctz(any);
+      any &= any - 1;
+      Waiting<groups> item;
+      __m256 smallest = infinity;
+      unsigned entering = 0;
+      for (int g = 0; g < groups; ++g) {
+        unsigned mask;
+        item.entry[g] = slab_test.entries(g, &near_of[0][slot], &far_of[0][slot], best[g], live[g], mask);
+        entering |= mask;
+        smallest = _mm256_min_ps(smallest, item.entry[g]);
+      }
+      if (entering != 0) push(item, current, slot, smallest, first);
+    }
+  };
+
+  // The same through each active ray's own box test (rays that do not share slabs).
+  const auto open_per_ray = [&](const BvhNode& current) {
     // Row r: ray r's entries into the 8 children (+inf where it does not enter).
     alignas(32) float entries[lanes][bvh_width];
     unsigned any = 0;
     for (int r = 0; r < lanes; ++r) {
       if (r < bundle_size && (active >> r & 1))
-        any |= box_tests[r].masked(nodes[node], searches[r].best_threshold, entries[r]);
+        any |= box_tests[r].masked(current, searches[r].best_threshold, entries[r]);
       else
         _mm256_store_ps(entries[r], infinity);
     }
-    const BvhNode& current = nodes[node];
     const int first = size;
     while (any != 0) {
       const int slot = __builtin_ctz(any);
@@ -328,18 +476,15 @@ void walk_bundle(const SceneBvh& bvh, const Search* searches, const Avx2BoxTest*
         item.entry[g] = _mm256_i32gather_ps(&entries[8 * g][slot], rows, 4);
         smallest = _mm256_min_ps(smallest, item.entry[g]);
       }
-      __m128 low = _mm_min_ps(_mm256_castps256_ps128(smallest), _mm256_extractf128_ps(smallest, 1));
-      low = _mm_min_ps(low, _mm_movehl_ps(low, low));
-      low = _mm_min_ss(low, _mm_movehdup_ps(low));
-      item.child = current.child[slot], item.count = current.count[slot], item.key = _mm_cvtss_f32(low);
-      prefetch_child(nodes, packets, item.child, item.count);
-      int k = size++;
-      while (k > first && stack[k - 1].key < item.key) {
-        stack[k] = stack[k - 1];
-        --k;
-      }
-      stack[k] = item;
+      push(item, current, slot, smallest, first);
     }
+  };
+
+  while (true) {
+    if (shared_slabs)
+      open_shared(nodes[node]);
+    else
+      open_per_ray(nodes[node]);
     // Take the nearest waiting child that some ray still needs; test leaves at once.
     while (true) {
       if (size == 0) return;
@@ -386,7 +531,7 @@ void traverse_bundle(const SceneBvh& bvh, const Ray* rays, const TriangleRay* tr
     for (int r = 0; r < bundle_size; ++r)
       if (active >> r & 1) leaf_tests[r](first, count);
   };
-  walk_bundle<bundle_size>(bvh, searches, box_tests, leaf_test);
+  walk_bundle<bundle_size>(bvh, searches, box_rays, box_tests, leaf_test);
 }
 
 }  // namespace
