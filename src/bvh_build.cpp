@@ -10,8 +10,6 @@
 #endif
 #include <vector>
 
-#include <sys/mman.h>
-
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
@@ -19,26 +17,6 @@
 #include "bvh_build_parts.h"
 
 namespace raycast {
-
-namespace {
-
-// Asks the kernel to back a large array, not yet touched, with 2 MiB pages where it
-// can (transparent huge pages, in "madvise" mode on most systems): a traversal
-// jumps across hundreds of megabytes, and 4 KiB pages would cost a TLB miss for
-// nearly every node and leaf it fetches. Only advice: nothing fails without it.
-void ask_for_huge_pages(const void* data, std::size_t bytes) {
-#ifdef MADV_HUGEPAGE
-  constexpr std::uintptr_t huge_page = 2u << 20, page = 4096;
-  if (bytes < huge_page) return;
-  const auto start = (reinterpret_cast<std::uintptr_t>(data) + page - 1) & ~(page - 1);
-  const auto end = (reinterpret_cast<std::uintptr_t>(data) + bytes) & ~(page - 1);
-  if (end > start) madvise(reinterpret_cast<void*>(start), end - start, MADV_HUGEPAGE);
-#else
-  (void)data, (void)bytes;
-#endif
-}
-
-}  // namespace
 
 using namespace detail;
 
@@ -89,10 +67,7 @@ SceneBvh build_scene_bvh(const Scene& scene) {
   {
     const BuildNodes binary = build_binary_tree(refs);
     int max_depth = 0;
-    std::vector<BvhNode> nodes = collapse(binary.get(), max_depth, leaves);
-    bvh.nodes.reserve(nodes.size());
-    ask_for_huge_pages(bvh.nodes.data(), nodes.size() * sizeof(BvhNode));
-    bvh.nodes.assign(nodes.begin(), nodes.end());
+    bvh.nodes = collapse(binary.get(), max_depth, leaves);
     bvh.max_depth = max_depth;
   }
 
@@ -118,8 +93,6 @@ SceneBvh build_scene_bvh(const Scene& scene) {
   // (zero) corners, which no ray can hit.
   std::size_t packet_count = 0;
   for (const LeafRecord& leaf : leaves) packet_count += static_cast<std::size_t>(packet_cost(leaf.ref_count));
-  bvh.packets.reserve(packet_count);
-  ask_for_huge_pages(bvh.packets.data(), packet_count * sizeof(BvhPacket));
   bvh.packets.assign(packet_count, BvhPacket{});
   for (BvhPacket& packet : bvh.packets)
     for (int lane = 0; lane < bvh_packet_width; ++lane) packet.object[lane] = -1, packet.triangle[lane] = -1;
