@@ -31,8 +31,8 @@ struct Avx2BoxTest {
     min_threshold = _mm256_set1_ps(r.min_threshold);
   }
 
-  // The same test, writing +inf for the children the ray does not enter.
-  unsigned masked(const BvhNode& node, float best_threshold, float* entries) const {
+  // The live children's mask; entries gets their entry t, +inf for the others.
+  unsigned operator()(const BvhNode& node, float best_threshold, float* entries) const {
     const float* base = node.lower_x;
     __m256 entry = min_threshold, exit = _mm256_set1_ps(best_threshold);
     for (int axis = 0; axis < 3; ++axis) {
@@ -46,19 +46,6 @@ struct Avx2BoxTest {
     return static_cast<unsigned>(_mm256_movemask_ps(alive));
   }
 
-  unsigned operator()(const BvhNode& node, float best_threshold, float* entries) const {
-    const float* base = node.lower_x;
-    __m256 entry = min_threshold, exit = _mm256_set1_ps(best_threshold);
-    for (int axis = 0; axis < 3; ++axis) {
-      const __m256 near = _mm256_load_ps(base + near_offset[axis]);
-      const __m256 far = _mm256_load_ps(base + far_offset[axis]);
-      entry = _mm256_max_ps(entry, _mm256_mul_ps(_mm256_sub_ps(near, origin_near[axis]), inverse[axis]));
-      exit = _mm256_min_ps(exit, _mm256_mul_ps(_mm256_sub_ps(far, origin_far[axis]), inverse[axis]));
-    }
-    const __m256 alive = _mm256_cmp_ps(entry, _mm256_mul_ps(exit, _mm256_set1_ps(alive_factor)), _CMP_LE_OQ);
-    _mm256_store_ps(entries, entry);
-    return static_cast<unsigned>(_mm256_movemask_ps(alive));
-  }
 };
 
 // The exact watertight test (leaf_triangle_t) on the four lanes of a packet at once:
@@ -461,7 +448,7 @@ void walk_bundle(const SceneBvh& bvh, const Search* searches, const BoxRay* box_
     unsigned any = 0;
     for (int r = 0; r < lanes; ++r) {
       if (r < bundle_size && (active >> r & 1))
-        any |= box_tests[r].masked(current, searches[r].best_threshold, entries[r]);
+        any |= box_tests[r](current, searches[r].best_threshold, entries[r]);
       else
         _mm256_store_ps(entries[r], infinity);
     }
