@@ -57,18 +57,10 @@ struct Avx2LeafTest {
   const TriangleRay& r;
   double min_t;
   Search& search;
-  __m256d origin_x, origin_y, origin_z, shear_x, shear_y, shear_z, min_t_vector;
-
+  // (The ray's constants are broadcast where they are used, from memory: a bundle
+  // sets up sixteen of these, most of which test a packet or two.)
   Avx2LeafTest(const Ray& ray_in, const TriangleRay& r_in, double min_t_in, Search& search_in)
-      : ray(ray_in), r(r_in), min_t(min_t_in), search(search_in) {
-    origin_x = _mm256_set1_pd(r.origin[r.kx]);
-    origin_y = _mm256_set1_pd(r.origin[r.ky]);
-    origin_z = _mm256_set1_pd(r.origin[r.kz]);
-    shear_x = _mm256_set1_pd(r.shear_x);
-    shear_y = _mm256_set1_pd(r.shear_y);
-    shear_z = _mm256_set1_pd(r.shear_z);
-    min_t_vector = _mm256_set1_pd(min_t);
-  }
+      : ray(ray_in), r(r_in), min_t(min_t_in), search(search_in) {}
 
   void operator()(const BvhPacket* first, std::uint32_t count) const {
     const bool spheres = (count & leaf_has_spheres) != 0;
@@ -90,6 +82,8 @@ struct Avx2LeafTest {
   };
 
   RelativePacket relative_packet(const BvhPacket& p) const {
+    const __m256d origin_x = _mm256_broadcast_sd(&r.origin[r.kx]), origin_y = _mm256_broadcast_sd(&r.origin[r.ky]),
+                  origin_z = _mm256_broadcast_sd(&r.origin[r.kz]);
     return {_mm256_sub_pd(_mm256_load_pd(p.a[r.kx]), origin_x), _mm256_sub_pd(_mm256_load_pd(p.a[r.ky]), origin_y),
             _mm256_sub_pd(_mm256_load_pd(p.a[r.kz]), origin_z), _mm256_sub_pd(_mm256_load_pd(p.b[r.kx]), origin_x),
             _mm256_sub_pd(_mm256_load_pd(p.b[r.ky]), origin_y), _mm256_sub_pd(_mm256_load_pd(p.b[r.kz]), origin_z),
@@ -101,6 +95,8 @@ struct Avx2LeafTest {
   // (only for a ray that is not parallel).
   void test_relative(const BvhPacket& p, const RelativePacket& q, bool spheres) const {
     const __m256d zero = _mm256_setzero_pd();
+    const __m256d shear_x = _mm256_broadcast_sd(&r.shear_x), shear_y = _mm256_broadcast_sd(&r.shear_y),
+                  shear_z = _mm256_broadcast_sd(&r.shear_z), min_t_vector = _mm256_set1_pd(min_t);
     const __m256d a_kx = q.a_kx, a_ky = q.a_ky, a_kz = q.a_kz;
     const __m256d b_kx = q.b_kx, b_ky = q.b_ky, b_kz = q.b_kz;
     const __m256d c_kx = q.c_kx, c_ky = q.c_ky, c_kz = q.c_kz;
@@ -377,7 +373,8 @@ void walk_bundle(const SceneBvh& bvh, const Search* searches, const BoxRay* box_
       limit[g] = _mm256_min_ps(_mm256_mul_ps(best[g], _mm256_set1_ps(alive_factor)), largest_limit);
     }
   };
-  const bool shared_slabs = SharedSlabTest<groups>::applies(box_rays, bundle_size);
+  // Without per-ray box tests the rays share slabs (see traverse_bundle).
+  const bool shared_slabs = box_tests == nullptr;
   const SharedSlabTest<groups> slab_test(box_rays, bundle_size);
   // Lane masks of the active rays, per group.
   const auto live_lanes = [](unsigned active, int g) {
@@ -493,7 +490,6 @@ void walk_bundle(const SceneBvh& bvh, const Search* searches, const BoxRay* box_
 template <int bundle_size, std::size_t... index>
 void traverse_bundle(const SceneBvh& bvh, const Ray* rays, const TriangleRay* triangle_rays, double min_t,
                      Search* searches, const BoxRay* box_rays, std::index_sequence<index...>) {
-  const Avx2BoxTest box_tests[bundle_size] = {Avx2BoxTest(box_rays[index])...};
   const Avx2LeafTest leaf_tests[bundle_size] = {Avx2LeafTest(rays[index], triangle_rays[index], min_t, searches[index])...};
   // Rays with bitwise the same origin and axis order (neighbouring viewing rays,
   // none parallel) subtract the same origin coordinate from the same corner
@@ -518,7 +514,12 @@ void traverse_bundle(const SceneBvh& bvh, const Ray* rays, const TriangleRay* tr
     for (int r = 0; r < bundle_size; ++r)
       if (active >> r & 1) leaf_tests[r](first, count);
   };
-  walk_bundle<bundle_size>(bvh, searches, box_rays, box_tests, leaf_test);
+  if (SharedSlabTest<(bundle_size + 7) / 8>::applies(box_rays, bundle_size)) {
+    walk_bundle<bundle_size>(bvh, searches, box_rays, nullptr, leaf_test);
+  } else {
+    const Avx2BoxTest box_tests[bundle_size] = {Avx2BoxTest(box_rays[index])...};
+    walk_bundle<bundle_size>(bvh, searches, box_rays, box_tests, leaf_test);
+  }
 }
 
 }  // namespace
