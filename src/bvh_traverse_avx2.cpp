@@ -178,18 +178,27 @@ bool prepare_four(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays,
       _mm256_and_pd(_mm256_cmp_pd(abs_z, huge, _CMP_LE_OQ), _mm256_cmp_pd(largest, _mm256_set1_pd(0x1p-1000), _CMP_GE_OQ)));
   if (_mm256_movemask_pd(sound) != 0xf) return false;
 
-  // The triangle test's axes, per ray for the indices (choose_triangle_axes) and
-  // lane by lane for the components (the same choice with blends: building the
-  // vectors from scalars written to memory would stall on store forwarding).
-  for (int r = 0; r < lanes; ++r) choose_triangle_axes(rays[r], triangle_rays[r]);
+  // The triangle test's axes (choose_triangle_axes's choice, lane by lane with
+  // blends): kz the largest component (the first on ties), then (kx, ky) = (1, 2),
+  // (2, 0) or (0, 1) for kz = 0, 1, 2, swapped when d[kz] < 0.
   const __m256d y_over_x = _mm256_cmp_pd(abs_y, abs_x, _CMP_GT_OQ);
   const __m256d z_largest = _mm256_cmp_pd(abs_z, _mm256_blendv_pd(abs_x, abs_y, y_over_x), _CMP_GT_OQ);
-  // kz = 0: (kx, ky) = (1, 2); kz = 1: (2, 0); kz = 2: (0, 1); swapped when d[kz] < 0.
   const __m256d d_kz = _mm256_blendv_pd(_mm256_blendv_pd(dx, dy, y_over_x), dz, z_largest);
   const __m256d first = _mm256_blendv_pd(_mm256_blendv_pd(dy, dz, y_over_x), dx, z_largest);
   const __m256d second = _mm256_blendv_pd(_mm256_blendv_pd(dz, dx, y_over_x), dy, z_largest);
   const __m256d swap = _mm256_cmp_pd(d_kz, _mm256_setzero_pd(), _CMP_LT_OQ);
   const __m256d d_kx = _mm256_blendv_pd(first, second, swap), d_ky = _mm256_blendv_pd(second, first, swap);
+  const int y_bits = _mm256_movemask_pd(y_over_x), z_bits = _mm256_movemask_pd(z_largest);
+  const int swap_bits = _mm256_movemask_pd(swap);
+  for (int r = 0; r < lanes; ++r) {
+    TriangleRay& triangle_ray = triangle_rays[r];
+    for (int k = 0; k < 3; ++k) triangle_ray.origin[k] = rays[r].origin[k];
+    const int kz = (z_bits >> r & 1) ? 2 : (y_bits >> r & 1);
+    int kx = kz == 2 ? 0 : kz + 1, ky = kx == 2 ? 0 : kx + 1;
+    if (swap_bits >> r & 1) std::swap(kx, ky);
+    triangle_ray.kx = kx, triangle_ray.ky = ky, triangle_ray.kz = kz;
+    triangle_ray.parallel = false;  // the largest component is at least 2^-1000
+  }
   alignas(32) double shear_x[lanes], shear_y[lanes], shear_z[lanes], largest_of[lanes];
   _mm256_store_pd(shear_x, _mm256_div_pd(d_kx, d_kz));
   _mm256_store_pd(shear_y, _mm256_div_pd(d_ky, d_kz));
