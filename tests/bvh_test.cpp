@@ -410,6 +410,50 @@ TEST(Bvh, SharedEyeBundles) {
   EXPECT_GT(plane_hits, 100);
 }
 
+// Blocks of 4 x 4 pixels, as the renderer traces them, through first_hits_bvh: bundles
+// of sixteen rays that share slabs (the interval test over their reciprocals, then
+// per child), and bundles whose rays go different ways along an axis (per-ray
+// tests), from narrow and very wide cameras and from one looking straight down an axis.
+TEST(Bvh, PixelBlocksThroughFirstHits) {
+  const Mesh knot = make_torus_knot(2, 3, 1, 0.3, 400, 16);
+  const std::vector<Camera> cameras = {
+      make_camera({0, 0, 3}, {0, 0, -1}, {0, 1, 0}, 1, 1.6, 0.9),          // the usual view
+      make_camera({0.3, -0.2, 2.5}, {-0.1, 0.05, -1}, {0, 1, 0}, 0.2, 3.2, 1.8),  // about 165 degrees wide
+      make_camera({0, 0, 3}, {0, 0, -1}, {0, 1, 0}, 8, 1.6, 0.9),          // narrow: nearly parallel rays
+      make_camera({0, 0, 2.5}, {0, 0, -1}, {1, 0, 0}, 1, 1.0, 1.0)};       // straight down -z, centred
+  int hits = 0, failures = 0;
+  for (const Camera& camera : cameras) {
+    Scene scene = scene_of({knot, Plane{{0, 0, -1}, {0, 0, 1}}, Sphere{{0.4, 0.3, 0.2}, 0.25}});
+    scene.camera = camera;
+    const SceneBvh bvh = build_scene_bvh(scene);
+    const BvhOrigin eye = make_bvh_origin(bvh, camera.eye);
+    const int width = 96, height = 64;
+    for (int i0 = 0; i0 < height; i0 += 4)
+      for (int j0 = 0; j0 < width; j0 += 4) {
+        std::array<Ray, 16> rays;
+        for (int k = 0; k < 16; ++k) rays[k] = viewing_ray(camera, i0 + k / 4, j0 + k % 4, width, height);
+        std::array<std::optional<Hit>, 16> found;
+        first_hits_bvh(scene, bvh, eye, rays, 1.0, found);
+        for (int k = 0; k < 16 && failures < 5; ++k) {
+          const auto expected = first_hit(scene, rays[k], 1.0);
+          bool same = expected.has_value() == found[k].has_value();
+          if (same && expected) {
+            ++hits;
+            same = expected->object == found[k]->object && expected->triangle == found[k]->triangle &&
+                   bits(expected->t) == bits(found[k]->t);
+            for (int axis = 0; axis < 3; ++axis)
+              same = same && bits(expected->normal[axis]) == bits(found[k]->normal[axis]);
+          }
+          if (!same) {
+            ++failures;
+            ADD_FAILURE() << "pixel (" << i0 + k / 4 << ", " << j0 + k % 4 << ") differs from first_hit";
+          }
+        }
+      }
+  }
+  EXPECT_GT(hits, 10000);
+}
+
 Image render_in_arena(const Scene& scene, RenderOptions options, int threads) {
   tbb::task_arena arena(threads);
   Images images;
