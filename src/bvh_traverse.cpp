@@ -1,6 +1,7 @@
 // Tracing rays through the scene BVH: planes and loose primitives first, then an
 // ordered walk of the 8-wide tree (bvh_traverse_kernel.h) with float box tests,
-// one ray at a time or four neighbouring rays together (intersect_scene_bvh4).
+// one ray at a time, four rays together (intersect_scene_bvh4) or up to sixteen
+// viewing rays from one eye (first_hits_bvh, the renderer's path).
 // Leaves hold packets of four primitives; the AVX2 kernel runs the exact double
 // test on a packet's four lanes at once, lane by lane the reference's operations.
 //
@@ -18,6 +19,10 @@
 //  - Each float t has a relative error below 3 * 2^-24; comparisons allow a slack
 //    of 4 * 2^-20 relative, and the thresholds min_t and best t are rounded outward.
 //    Pruning is strict (entry > best), so equal-t ties are still visited.
+//  - Bundles of rays that share slabs first test a node against the bundle's range
+//    of reciprocals (bvh_traverse_avx2.cpp): rounding is monotonic, so the range's
+//    entry is at most, and its exit at least, each ray's own float entry and exit,
+//    and that test never drops a child a ray's own test would keep.
 // Rays outside these conditions (non-finite data, negative min_t, origins very
 // far from the scene) take the exhaustive loop over the same data instead.
 // Not covered: a ray lying within rounding of a triangle's plane, where all three

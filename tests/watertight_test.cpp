@@ -2,10 +2,15 @@
 
 #include <gtest/gtest.h>
 
+#include <bit>
+#include <cstdint>
+#include <optional>
 #include <set>
+#include <vector>
 
 #include <Eigen/Geometry>
 
+#include "raycast/bvh.h"
 #include "raycast/first_hit.h"
 #include "raycast/mesh_gen.h"
 #include "raycast/render.h"
@@ -71,11 +76,29 @@ TEST(Watertight, RaysThroughVerticesAndEdgesNeverSlipThrough) {
     std::vector<Vector3d> targets(mesh.vertices.begin(), mesh.vertices.end());
     for (const auto& [p, q] : edges) targets.push_back((mesh.vertices[p] + mesh.vertices[q]) / 2);
     int misses = 0;
+    std::vector<Ray> rays;
     for (const Vector3d& target : targets) {
-      const Ray ray{orientation.eye, target - orientation.eye};
-      if (!first_hit(scene, ray, 0.5)) ++misses;
+      rays.push_back(Ray{orientation.eye, target - orientation.eye});
+      if (!first_hit(scene, rays.back(), 0.5)) ++misses;
     }
     EXPECT_EQ(misses, 0) << "of " << targets.size() << " rays at angle " << orientation.angle;
+
+    // The fast path, one ray at a time and in bundles of sixteen from the same eye,
+    // gives the same answers: the same triangle and t bits, so no miss either.
+    const SceneBvh bvh = build_scene_bvh(scene);
+    std::vector<std::optional<Hit>> bundled(rays.size());
+    first_hits_bvh(scene, bvh, make_bvh_origin(bvh, orientation.eye), rays, 0.5, bundled);
+    int differing = 0;
+    for (std::size_t k = 0; k < rays.size(); ++k) {
+      const auto expected = first_hit(scene, rays[k], 0.5);
+      const auto single = intersect_scene_bvh(bvh, rays[k], 0.5);
+      const bool same_single = expected && single && single->triangle == expected->triangle &&
+                               std::bit_cast<std::uint64_t>(single->t) == std::bit_cast<std::uint64_t>(expected->t);
+      const bool same_bundled = expected && bundled[k] && bundled[k]->triangle == expected->triangle &&
+                                std::bit_cast<std::uint64_t>(bundled[k]->t) == std::bit_cast<std::uint64_t>(expected->t);
+      if (!same_single || !same_bundled) ++differing;
+    }
+    EXPECT_EQ(differing, 0) << "of " << rays.size() << " rays at angle " << orientation.angle;
   }
 }
 
