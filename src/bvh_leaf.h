@@ -48,6 +48,15 @@ struct Search {
 namespace {
 
 
+// The axis order of the test given kz (the direction's largest component): kx and ky
+// follow it cyclically, swapped when d[kz] < 0 (intersect_triangle's rule).
+inline void set_triangle_axes(TriangleRay& r, int kz, bool negative) {
+  int kx = kz == 2 ? 0 : kz + 1;
+  int ky = kx == 2 ? 0 : kx + 1;
+  if (negative) std::swap(kx, ky);
+  r.kx = kx, r.ky = ky, r.kz = kz;
+}
+
 // The origin and axis order of the test exactly as intersect_triangle chooses them,
 // written in place (building a copy and moving it costs store-forwarding stalls per ray).
 inline void choose_triangle_axes(const Ray& ray, TriangleRay& r) {
@@ -57,10 +66,7 @@ inline void choose_triangle_axes(const Ray& ray, TriangleRay& r) {
   if (std::abs(d[1]) > std::abs(d[kz])) kz = 1;
   if (std::abs(d[2]) > std::abs(d[kz])) kz = 2;
   r.parallel = d[kz] == 0;
-  int kx = kz == 2 ? 0 : kz + 1;
-  int ky = kx == 2 ? 0 : kx + 1;
-  if (d[kz] < 0) std::swap(kx, ky);
-  r.kx = kx, r.ky = ky, r.kz = kz;
+  set_triangle_axes(r, kz, d[kz] < 0);
 }
 
 // Axis choice and shear exactly as intersect_triangle computes them.

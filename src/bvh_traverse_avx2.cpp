@@ -45,7 +45,6 @@ struct Avx2BoxTest {
     _mm256_store_ps(entries, _mm256_blendv_ps(_mm256_set1_ps(std::numeric_limits<float>::infinity()), entry, alive));
     return static_cast<unsigned>(_mm256_movemask_ps(alive));
   }
-
 };
 
 // The exact watertight test (leaf_triangle_t) on the four lanes of a packet at once:
@@ -193,10 +192,7 @@ bool prepare_four(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays,
   for (int r = 0; r < lanes; ++r) {
     TriangleRay& triangle_ray = triangle_rays[r];
     for (int k = 0; k < 3; ++k) triangle_ray.origin[k] = rays[r].origin[k];
-    const int kz = (z_bits >> r & 1) ? 2 : (y_bits >> r & 1);
-    int kx = kz == 2 ? 0 : kz + 1, ky = kx == 2 ? 0 : kx + 1;
-    if (swap_bits >> r & 1) std::swap(kx, ky);
-    triangle_ray.kx = kx, triangle_ray.ky = ky, triangle_ray.kz = kz;
+    set_triangle_axes(triangle_ray, (z_bits >> r & 1) ? 2 : (y_bits >> r & 1), (swap_bits >> r & 1) != 0);
     triangle_ray.parallel = false;  // the largest component is at least 2^-1000
   }
   alignas(32) double shear_x[lanes], shear_y[lanes], shear_z[lanes], largest_of[lanes];
@@ -267,11 +263,6 @@ struct alignas(32) Waiting {
   float key;            // the smallest entry: the bundle's visiting order
 };
 
-// The ordered walk of a bundle of up to 16 rays (one float lane each, eight to a
-// register): every node is fetched once for the whole bundle; each ray keeps its
-// own entries, thresholds and hits. A child waits with every ray's entry (+inf for
-// rays that do not enter it, which therefore never open it) and is opened for the
-// rays whose best hit does not rule it out; leaves are tested at once for those rays.
 // The box tests of a bundle whose rays share the origin's float brackets and go the
 // same way along every axis (neighbouring viewing rays, nearly always): the bound
 // minus origin differences are the same for all of them, so a node is tested child
@@ -359,9 +350,16 @@ struct SharedSlabTest {
   }
 };
 
+// The ordered walk of a bundle of up to 16 rays (one float lane each, eight to a
+// register): every node is fetched once for the whole bundle; each ray keeps its
+// own entries, thresholds and hits. A child waits with every ray's entry (+inf for
+// rays that do not enter it, which therefore never open it) and is opened for the
+// rays whose best hit does not rule it out; leaves are tested at once for those rays.
+// Nodes are opened with slab_test when the rays share slabs, else with each ray's
+// own box_tests (exactly one of the two is given).
 template <int bundle_size, typename LeafTest>
-void walk_bundle(const SceneBvh& bvh, const Search* searches, const BoxRay* box_rays, const Avx2BoxTest* box_tests,
-                 const LeafTest& leaf_test) {
+void walk_bundle(const SceneBvh& bvh, const Search* searches, const SharedSlabTest<(bundle_size + 7) / 8>* slab_test,
+                 const Avx2BoxTest* box_tests, const LeafTest& leaf_test) {
   constexpr int groups = (bundle_size + 7) / 8, lanes = 8 * groups;
   const __m256 infinity = _mm256_set1_ps(std::numeric_limits<float>::infinity());
   const __m256 largest_limit = _mm256_set1_ps(std::numeric_limits<float>::max());
@@ -382,9 +380,6 @@ void walk_bundle(const SceneBvh& bvh, const Search* searches, const BoxRay* box_
       limit[g] = _mm256_min_ps(_mm256_mul_ps(best[g], _mm256_set1_ps(alive_factor)), largest_limit);
     }
   };
-  // Without per-ray box tests the rays share slabs (see traverse_bundle).
-  const bool shared_slabs = box_tests == nullptr;
-  const SharedSlabTest<groups> slab_test(box_rays, bundle_size);
   // Lane masks of the active rays, per group.
   const auto live_lanes = [](unsigned active, int g) {
     const __m256i bits = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
@@ -421,7 +416,7 @@ void walk_bundle(const SceneBvh& bvh, const Search* searches, const BoxRay* box_
   // children, nearest first.
   const auto open_shared = [&](const BvhNode& current) {
     __m256 near[3], far[3];
-    unsigned any = slab_test.candidates(current, highest_best, near, far);
+    unsigned any = slab_test->candidates(current, highest_best, near, far);
     if (any == 0) return;
     alignas(32) float near_of[3][bvh_width], far_of[3][bvh_width];
     for (int axis = 0; axis < 3; ++axis) {
@@ -439,7 +434,7 @@ void walk_bundle(const SceneBvh& bvh, const Search* searches, const BoxRay* box_
       unsigned entering = 0;
       for (int g = 0; g < groups; ++g) {
         unsigned mask;
-        item.entry[g] = slab_test.entries(g, &near_of[0][slot], &far_of[0][slot], best[g], live[g], mask);
+        item.entry[g] = slab_test->entries(g, &near_of[0][slot], &far_of[0][slot], best[g], live[g], mask);
         entering |= mask;
         smallest = _mm256_min_ps(smallest, item.entry[g]);
       }
@@ -474,7 +469,7 @@ void walk_bundle(const SceneBvh& bvh, const Search* searches, const BoxRay* box_
   };
 
   while (true) {
-    if (shared_slabs)
+    if (slab_test != nullptr)
       open_shared(nodes[node]);
     else
       open_per_ray(nodes[node]);
@@ -523,11 +518,13 @@ void traverse_bundle(const SceneBvh& bvh, const Ray* rays, const TriangleRay* tr
     for (int r = 0; r < bundle_size; ++r)
       if (active >> r & 1) leaf_tests[r](first, count);
   };
-  if (SharedSlabTest<(bundle_size + 7) / 8>::applies(box_rays, bundle_size)) {
-    walk_bundle<bundle_size>(bvh, searches, box_rays, nullptr, leaf_test);
+  using SlabTest = SharedSlabTest<(bundle_size + 7) / 8>;
+  if (SlabTest::applies(box_rays, bundle_size)) {
+    const SlabTest slab_test(box_rays, bundle_size);
+    walk_bundle<bundle_size>(bvh, searches, &slab_test, nullptr, leaf_test);
   } else {
     const Avx2BoxTest box_tests[bundle_size] = {Avx2BoxTest(box_rays[index])...};
-    walk_bundle<bundle_size>(bvh, searches, box_rays, box_tests, leaf_test);
+    walk_bundle<bundle_size>(bvh, searches, nullptr, box_tests, leaf_test);
   }
 }
 

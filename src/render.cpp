@@ -72,14 +72,13 @@ Images render_with(const Scene& scene, const RenderOptions& options, const First
   // rows): neighbouring rays, which the BVH traces together.
   const int bands = (height + block_height - 1) / block_height;
   tbb::parallel_for(tbb::blocked_range<int>(0, bands), [&](const tbb::blocked_range<int>& range) {
-    // Declared once per task: a fresh array per block would be zeroed with a
-    // slow string store each time; resetting the flags is enough.
+    // Declared once per task (a fresh array per block would be zeroed each time);
+    // first_hits_of writes all of the block's n entries.
     std::array<std::optional<Hit>, block_pixels> hits;
     for (int band = range.begin(); band != range.end(); ++band) {
       for (int j0 = 0; j0 < width; j0 += block_width) {
         std::array<Ray, block_pixels> rays;
         std::array<std::size_t, block_pixels> pixels;
-        for (std::optional<Hit>& hit : hits) hit.reset();
         int n = 0;
         for (int i = block_height * band; i < std::min(block_height * (band + 1), height); ++i)
           for (int j = j0; j < std::min(j0 + block_width, width); ++j) {
