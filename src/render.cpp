@@ -58,7 +58,7 @@ constexpr int block_width = 4, block_height = 4, block_pixels = block_width * bl
 // Casts every pixel's viewing ray and fills the images. first_hits_of(rays, n, hits)
 // finds the first hits of n <= block_pixels neighbouring rays (a block of pixels).
 template <typename FirstHits>
-Images render_with(const Scene& scene, const RenderOptions& options, const FirstHits& first_hits_of) {
+Images render_with(const Camera& camera, const RenderOptions& options, const FirstHits& first_hits_of) {
   const int width = options.width, height = options.height;
   if (width <= 0 || height <= 0) throw std::invalid_argument("image size must be positive");
 
@@ -82,7 +82,7 @@ Images render_with(const Scene& scene, const RenderOptions& options, const First
         int n = 0;
         for (int i = block_height * band; i < std::min(block_height * (band + 1), height); ++i)
           for (int j = j0; j < std::min(j0 + block_width, width); ++j) {
-            rays[n] = viewing_ray(scene.camera, i, j, width, height);
+            rays[n] = viewing_ray(camera, i, j, width, height);
             pixels[n++] = static_cast<std::size_t>(i) * width + j;
           }
         first_hits_of(rays, n, hits);
@@ -92,7 +92,7 @@ Images render_with(const Scene& scene, const RenderOptions& options, const First
           const std::size_t pixel = pixels[k];
           if (options.passes.id) std::ranges::copy(id_colour(hit->object), &images.id.pixels[3 * pixel]);
           if (options.passes.depth)
-            images.depth.pixels[pixel] = depth_grey(scene.camera.focal_length, hit->t, rays[k].direction);
+            images.depth.pixels[pixel] = depth_grey(camera.focal_length, hit->t, rays[k].direction);
           if (options.passes.normal)
             std::ranges::copy(normal_colour(hit->normal), &images.normal.pixels[3 * pixel]);
         }
@@ -108,13 +108,17 @@ double milliseconds_since(std::chrono::steady_clock::time_point start) {
 
 }  // namespace
 
-Images render(const Scene& scene, const SceneBvh& bvh, const RenderOptions& options) {
+Images render(const Scene& scene, const SceneBvh& bvh, const Camera& camera, const RenderOptions& options) {
   // A block's pixels go through the tree together (same answers, fewer fetches);
   // what depends only on the eye, which all viewing rays share, is computed once.
-  const BvhOrigin eye = make_bvh_origin(bvh, scene.camera.eye);
-  return render_with(scene, options, [&](const std::array<Ray, block_pixels>& rays, int n, std::array<std::optional<Hit>, block_pixels>& hits) {
+  const BvhOrigin eye = make_bvh_origin(bvh, camera.eye);
+  return render_with(camera, options, [&](const std::array<Ray, block_pixels>& rays, int n, std::array<std::optional<Hit>, block_pixels>& hits) {
     first_hits_bvh(scene, bvh, eye, std::span<const Ray>(rays.data(), n), 1.0, hits);
   });
+}
+
+Images render(const Scene& scene, const SceneBvh& bvh, const RenderOptions& options) {
+  return render(scene, bvh, scene.camera, options);
 }
 
 Images render(const Scene& scene, const RenderOptions& options, RenderStats& stats) {
@@ -122,7 +126,7 @@ Images render(const Scene& scene, const RenderOptions& options, RenderStats& sta
   stats = {};
   if (options.accelerator == Accelerator::exhaustive) {
     const auto start = std::chrono::steady_clock::now();
-    Images images = render_with(scene, options, [&](const std::array<Ray, block_pixels>& rays, int n, std::array<std::optional<Hit>, block_pixels>& hits) {
+    Images images = render_with(scene.camera, options, [&](const std::array<Ray, block_pixels>& rays, int n, std::array<std::optional<Hit>, block_pixels>& hits) {
       for (int k = 0; k < n; ++k) hits[k] = first_hit(scene, rays[k], 1.0);
     });
     stats.render_ms = milliseconds_since(start);

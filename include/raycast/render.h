@@ -78,4 +78,8 @@ Images render(const Scene& scene, const RenderOptions& options, RenderStats& sta
 // so that repeated renders of one scene build it once.
 Images render(const Scene& scene, const SceneBvh& bvh, const RenderOptions& options);
 
+// The same through another camera than the scene's (the views of an orbit, a viewer's
+// camera), so that one BVH serves every view.
+Images render(const Scene& scene, const SceneBvh& bvh, const Camera& camera, const RenderOptions& options);
+
 }  // namespace raycast
