@@ -72,11 +72,14 @@ target_link_libraries(raycast
   PUBLIC Eigen3::Eigen
   PRIVATE nlohmann_json::nlohmann_json TBB::tbb tinyobjloader::tinyobjloader_double PkgConfig::STB)
 
+# The viewer (`raycast view`), linked into the command.
+add_subdirectory(viewer)
+
 # The command.
 add_executable(raycast_cli cli/main.cpp)
 set_target_properties(raycast_cli PROPERTIES OUTPUT_NAME raycast)
 target_compile_options(raycast_cli PRIVATE ${RAYCAST_COMPILE_OPTIONS})
-target_link_libraries(raycast_cli PRIVATE raycast CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb)
+target_link_libraries(raycast_cli PRIVATE raycast raycast_viewer CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb)
 
 # The default scene: its JSON from scenes/, its mesh generated here (no data committed).
 add_executable(make_default_mesh tools/make_default_mesh.cpp)

@@ -22,6 +22,7 @@
 #include "raycast/render.h"
 #include "raycast/scene_io.h"
 #include "raycast/version.h"
+#include "viewer/view.h"
 
 namespace {
 
@@ -184,6 +185,9 @@ int main(int argc, char** argv) {
   render->add_option("--max-mesh-bytes", params.max_mesh_bytes, "Refuse mesh files larger than this")
       ->check(CLI::PositiveNumber)->capture_default_str();
 
+  raycast::viewer::ViewParams view_params;
+  CLI::App* view = raycast::viewer::add_view_command(app, view_params);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& help) {
@@ -198,6 +202,10 @@ int main(int argc, char** argv) {
   }
 
   try {
+    if (view->parsed()) {
+      if (view_params.scene.empty()) view_params.scene = default_scene_path();
+      return raycast::viewer::run_view(view_params);
+    }
     return run_render(params);
   } catch (const CommandLineError& error) {
     std::cerr << "raycast: " << error.what() << '\n';
