@@ -12,12 +12,19 @@ option(RAYCAST_BUILD_TESTS "Build the tests" ${PROJECT_IS_TOP_LEVEL})
 option(RAYCAST_WARNINGS_AS_ERRORS "Treat warnings as errors" OFF)
 option(RAYCAST_BUILD_BENCH "Build the benchmark (raycast_bench; Embree 3 columns when found)" ${PROJECT_IS_TOP_LEVEL})
 option(RAYCAST_BUILD_FUZZERS "Build the libFuzzer targets (needs clang)" OFF)
+option(RAYCAST_BUILD_PYTHON "Build the Python extension module (nanobind; pip install . sets it)" OFF)
+if(RAYCAST_BUILD_PYTHON)
+  # The library is linked into a shared extension module.
+  set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+endif()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(CLI11 2.1 REQUIRED)
 find_package(TBB REQUIRED)
 find_package(tinyobjloader REQUIRED)
+find_package(tinyexr REQUIRED)
+find_package(TinyGLTF REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
 
@@ -33,6 +40,8 @@ if(RAYCAST_WARNINGS_AS_ERRORS)
 endif()
 
 add_library(raycast
+  src/atomic_write.cpp
+  src/barycentric.cpp
   src/bvh_build.cpp
   src/bvh_collapse.cpp
   src/bvh_refs.cpp
@@ -40,15 +49,26 @@ add_library(raycast
   src/bvh_traverse.cpp
   src/bvh_traverse_generic.cpp
   src/camera.cpp
+  src/cast_rays.cpp
+  src/closed_mesh.cpp
+  src/crossings.cpp
+  src/crossings_bvh.cpp
   src/error.cpp
   src/first_hit.cpp
+  src/gltf_reader.cpp
+  src/hit_data_io.cpp
+  src/hit_maps.cpp
   src/image_io.cpp
   src/mesh.cpp
   src/mesh_gen.cpp
+  src/mesh_info.cpp
   src/mesh_io.cpp
   src/obj_reader.cpp
+  src/occluded.cpp
+  src/orbit.cpp
   src/ply_reader.cpp
   src/plane.cpp
+  src/ray_queries.cpp
   src/render.cpp
   src/scene.cpp
   src/scene_io.cpp
@@ -70,7 +90,8 @@ target_include_directories(raycast PUBLIC
 target_compile_options(raycast PRIVATE ${RAYCAST_COMPILE_OPTIONS})
 target_link_libraries(raycast
   PUBLIC Eigen3::Eigen
-  PRIVATE nlohmann_json::nlohmann_json TBB::tbb tinyobjloader::tinyobjloader_double PkgConfig::STB)
+  PRIVATE nlohmann_json::nlohmann_json TBB::tbb tinyobjloader::tinyobjloader_double PkgConfig::STB
+          tinyexr::tinyexr TinyGLTF::TinyGLTF)
 
 # The viewer (`raycast view`), linked into the command.
 add_subdirectory(viewer)
@@ -106,7 +127,8 @@ install(EXPORT raycastTargets NAMESPACE raycast:: DESTINATION ${CMAKE_INSTALL_LI
 if(RAYCAST_BUILD_BENCH)
   find_package(embree 3 QUIET)
   if(embree_FOUND)
-    add_executable(raycast_bench bench/raycast_bench.cpp bench/embree_backend.cpp)
+    add_executable(raycast_bench bench/raycast_bench.cpp bench/bench_scenes.cpp bench/measure.cpp
+                   bench/embree_scene.cpp bench/embree_render.cpp bench/embree_rays.cpp)
     target_link_libraries(raycast_bench PRIVATE raycast embree CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb)
     target_compile_options(raycast_bench PRIVATE ${RAYCAST_COMPILE_OPTIONS})
   else()
@@ -117,6 +139,10 @@ endif()
 if(RAYCAST_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+
+if(RAYCAST_BUILD_PYTHON)
+  add_subdirectory(python)
 endif()
 
 if(RAYCAST_BUILD_FUZZERS)

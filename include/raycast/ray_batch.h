@@ -12,13 +12,14 @@
 namespace raycast {
 
 // Rays k = 0 .. count - 1, each with its own parameter range [t_min, t_max].
-// A stride of 0 broadcasts one value to every ray (one origin for a camera or a
-// lidar; one t range for all); otherwise the k-th value starts at k * stride.
+// Ray k's values start at k * stride; a stride of 0 broadcasts one value to every
+// ray (one origin for a camera or a lidar; one t range for all).
 struct RayBatch {
   std::size_t count = 0;
   const double* origins = nullptr;     // x, y, z of each origin
-  std::size_t origin_stride = 0;       // in doubles: 0 or 3
-  const double* directions = nullptr;  // x, y, z of each direction, contiguous (stride 3)
+  std::size_t origin_stride = 0;       // in doubles: 0, 3, or 6 for Open3D's rows
+  const double* directions = nullptr;  // x, y, z of each direction
+  std::size_t direction_stride = 3;    // in doubles: 3, or 6 for Open3D's (origin, direction) rows
   const double* t_min = nullptr;
   std::size_t t_min_stride = 0;        // 0 or 1
   const double* t_max = nullptr;
@@ -27,7 +28,7 @@ struct RayBatch {
   // Ray k, its origin and direction bit for bit as stored.
   Ray ray(std::size_t k) const {
     const double* o = origins + k * origin_stride;
-    const double* d = directions + 3 * k;
+    const double* d = directions + k * direction_stride;
     return Ray{{o[0], o[1], o[2]}, {d[0], d[1], d[2]}};
   }
   double min_t(std::size_t k) const { return t_min[k * t_min_stride]; }

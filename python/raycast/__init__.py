@@ -1,0 +1,23 @@
+"""raycast: exact ray queries on numpy arrays.
+
+First hits that equal the C++ exact path bit for bit (double precision, watertight
+triangles, ties to the lower object and triangle), any-hit tests, exact crossing
+counts and parities, inside/outside tests of closed meshes, and the CSC 317 course's
+id, depth and normal images, all on numpy arrays, without the GIL, on every core.
+"""
+
+from raycast._core import Camera, InputError, __version__, get_threads, set_threads
+from raycast._scene import Hits, IntersectionLists, Scene, load_mesh, load_scene
+
+__all__ = [
+    "Camera",
+    "Hits",
+    "InputError",
+    "IntersectionLists",
+    "Scene",
+    "__version__",
+    "get_threads",
+    "load_mesh",
+    "load_scene",
+    "set_threads",
+]
