@@ -1,14 +1,11 @@
 #include "raycast/image_io.h"
 
-#include <cerrno>
-#include <cstdio>
-#include <cstring>
+#include <stdexcept>
 #include <string>
 
 #include <stb_image_write.h>
-#include <unistd.h>
 
-#include "raycast/error.h"
+#include "raycast/atomic_write.h"
 
 namespace raycast {
 
@@ -29,21 +26,6 @@ std::vector<unsigned char> encode_ppm(const Image& image) {
   return bytes;
 }
 
-// Writes the bytes to a new file and flushes them to disk; throws InputError on any failure.
-void write_file(const std::filesystem::path& path, const std::vector<unsigned char>& bytes,
-                const std::filesystem::path& shown_as) {
-  std::FILE* out = std::fopen(path.c_str(), "wb");
-  if (out == nullptr)
-    throw InputError(shown_as.string(), "", std::string("cannot be written (") + std::strerror(errno) + ")");
-  const bool written = std::fwrite(bytes.data(), 1, bytes.size(), out) == bytes.size() &&
-                       std::fflush(out) == 0 && ::fsync(fileno(out)) == 0;
-  const int write_errno = errno;
-  const bool closed = std::fclose(out) == 0;
-  if (!written || !closed)
-    throw InputError(shown_as.string(), "", std::string("write failed (") +
-                                              std::strerror(written ? errno : write_errno) + ")");
-}
-
 }  // namespace
 
 std::vector<unsigned char> encode_image(const Image& image, ImageFormat format) {
@@ -57,29 +39,10 @@ std::vector<unsigned char> encode_image(const Image& image, ImageFormat format) 
 }
 
 void write_images_atomically(const std::vector<ImageFile>& files, ImageFormat format) {
-  std::vector<std::filesystem::path> temporaries;
-  auto remove_temporaries = [&] {
-    std::error_code ignored;
-    for (const auto& temporary : temporaries) std::filesystem::remove(temporary, ignored);
-  };
-  try {
-    for (const ImageFile& file : files) {
-      // Same folder as the target, so the rename below cannot cross file systems.
-      std::filesystem::path temporary = file.path;
-      temporary.replace_filename("." + file.path.filename().string() + ".tmp-" +
-                                 std::to_string(::getpid()));
-      temporaries.push_back(temporary);
-      write_file(temporary, encode_image(*file.image, format), file.path);
-    }
-    for (std::size_t k = 0; k < files.size(); ++k) {
-      std::error_code error;
-      std::filesystem::rename(temporaries[k], files[k].path, error);
-      if (error) throw InputError(files[k].path.string(), "", "cannot be written (" + error.message() + ")");
-    }
-  } catch (...) {
-    remove_temporaries();
-    throw;
-  }
+  std::vector<PendingFile> pending;
+  for (const ImageFile& file : files)
+    pending.push_back({file.path, [&file, format] { return encode_image(*file.image, format); }});
+  write_files_atomically(pending);
 }
 
 }  // namespace raycast

@@ -79,7 +79,9 @@ Mesh load_mesh(const std::filesystem::path& path, const LoadLimits& limits) {
   if (extension == ".stl") return load_stl(path, limits);
   if (extension == ".obj") return parse_obj(read_file(path, limits), path.string(), limits);
   if (extension == ".ply") return parse_ply(read_file(path, limits), path.string(), limits);
-  throw InputError(path.string(), "", "unknown mesh format \"" + extension + "\" (expected .stl, .obj or .ply)");
+  if (extension == ".gltf" || extension == ".glb")
+    return parse_gltf(read_file(path, limits), path.string(), path.parent_path().empty() ? "." : path.parent_path(), limits);
+  throw InputError(path.string(), "", "unknown mesh format \"" + extension + "\" (expected .stl, .obj, .ply, .gltf or .glb)");
 }
 
 void save_stl(const Mesh& mesh, const std::filesystem::path& path) {

@@ -1,6 +1,7 @@
 #include "raycast/render.h"
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <stdexcept>
@@ -71,6 +72,7 @@ Images render_with(const Camera& camera, const RenderOptions& options, const Fir
   // the work is shared among threads. Pixels go in blocks (bands of block_height
   // rows): neighbouring rays, which the BVH traces together.
   const int bands = (height + block_height - 1) / block_height;
+  std::atomic<int> rows_finished = 0;
   tbb::parallel_for(tbb::blocked_range<int>(0, bands), [&](const tbb::blocked_range<int>& range) {
     // Declared once per task (a fresh array per block would be zeroed each time);
     // first_hits_of writes all of the block's n entries.
@@ -97,6 +99,8 @@ Images render_with(const Camera& camera, const RenderOptions& options, const Fir
             std::ranges::copy(normal_colour(hit->normal), &images.normal.pixels[3 * pixel]);
         }
       }
+      if (options.rows_done)
+        options.rows_done(rows_finished += std::min(block_height, height - block_height * band));
     }
   });
   return images;

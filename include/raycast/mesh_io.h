@@ -1,5 +1,5 @@
 #pragma once
-// Loading triangle meshes: STL (binary and ASCII), OBJ and PLY.
+// Loading triangle meshes: STL (binary and ASCII), OBJ, PLY and glTF 2.0.
 
 #include <filesystem>
 #include <string>
@@ -10,7 +10,7 @@
 
 namespace raycast {
 
-// Reads a mesh, choosing the format by the file's extension (.stl, .obj, .ply).
+// Reads a mesh, choosing the format by the file's extension (.stl, .obj, .ply, .gltf, .glb).
 // Throws InputError naming the file and the problem.
 Mesh load_mesh(const std::filesystem::path& path, const LoadLimits& limits = {});
 
@@ -26,6 +26,14 @@ Mesh parse_obj(const std::string& text, const std::string& file, const LoadLimit
 
 // Parses PLY bytes, ASCII or binary (through Assimp); `file` names them in errors.
 Mesh parse_ply(std::string_view bytes, const std::string& file, const LoadLimits& limits = {});
+
+// Parses glTF 2.0 bytes, JSON (.gltf) or binary (.glb, told by its magic "glTF"), through
+// tinygltf: every triangle primitive (triangles, strips, fans) of every mesh the default
+// scene's nodes place, with the node transforms applied, joined in document order.
+// External buffers are read from folder (none when folder is empty); `file` names the
+// bytes in errors, which also name the glTF field.
+Mesh parse_gltf(std::string_view bytes, const std::string& file, const std::filesystem::path& folder,
+                const LoadLimits& limits = {});
 
 // Writes a mesh as binary STL (float32 coordinates), for generated test meshes.
 void save_stl(const Mesh& mesh, const std::filesystem::path& path);

@@ -3,6 +3,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include "raycast/hit.h"
@@ -38,12 +39,17 @@ enum class Accelerator {
   exhaustive,  // the exact reference path: first_hit over every object
 };
 
+// Called from worker threads with the number of image rows finished so far (it only
+// grows), for progress reports; it must be thread-safe and cheap.
+using RowsDone = std::function<void(int rows_done)>;
+
 // How to render.
 struct RenderOptions {
   int width = 640;
   int height = 360;
   Passes passes;
   Accelerator accelerator = Accelerator::bvh;
+  RowsDone rows_done;  // progress reports; none when empty
 };
 
 // Where the time of one render() went.

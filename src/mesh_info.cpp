@@ -1,0 +1,162 @@
+#include "raycast/mesh_info.h"
+
+#include <algorithm>
+#include <array>
+#include <cstdint>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include <Eigen/Geometry>
+#include <nlohmann/json.hpp>
+
+#include "raycast/error.h"
+
+namespace raycast {
+
+namespace {
+
+void extend(std::optional<Bounds>& bounds, const Eigen::Vector3d& lower, const Eigen::Vector3d& upper) {
+  if (!bounds) {
+    bounds = Bounds{lower, upper};
+    return;
+  }
+  bounds->lower = bounds->lower.cwiseMin(lower);
+  bounds->upper = bounds->upper.cwiseMax(upper);
+}
+
+// Numbers every used vertex by its coordinates: equal points get equal ids, in order of first use.
+std::vector<std::uint32_t> weld_ids(const Mesh& mesh, std::vector<Eigen::Vector3d>& points) {
+  auto less = [](const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+    return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
+  };
+  std::map<Eigen::Vector3d, std::uint32_t, decltype(less)> ids(less);
+  std::vector<std::uint32_t> id_of(mesh.vertices.size(), 0);
+  for (const auto& triangle : mesh.triangles)
+    for (const std::int32_t corner : triangle) {
+      const auto [at, added] = ids.emplace(mesh.vertices[corner], static_cast<std::uint32_t>(points.size()));
+      if (added) points.push_back(mesh.vertices[corner]);
+      id_of[corner] = at->second;
+    }
+  return id_of;
+}
+
+// Closedness with corners matched by the ids of weld_ids.
+bool closed_with(const Mesh& mesh, const std::vector<std::uint32_t>& id_of) {
+  if (mesh.triangles.empty()) return false;
+  std::vector<std::uint64_t> edges;
+  edges.reserve(3 * mesh.triangles.size());
+  auto edge = [](std::uint32_t from, std::uint32_t to) { return (std::uint64_t{from} << 32) | to; };
+  for (const auto& triangle : mesh.triangles) {
+    const std::array<std::uint32_t, 3> c{id_of[triangle[0]], id_of[triangle[1]], id_of[triangle[2]]};
+    if (c[0] == c[1] || c[1] == c[2] || c[2] == c[0]) return false;
+    for (int k = 0; k < 3; ++k) edges.push_back(edge(c[k], c[(k + 1) % 3]));
+  }
+  // Each directed edge exactly once, and its reverse exactly once (in another triangle,
+  // since a triangle's own edges all run the same way round).
+  std::sort(edges.begin(), edges.end());
+  if (std::adjacent_find(edges.begin(), edges.end()) != edges.end()) return false;
+  return std::all_of(edges.begin(), edges.end(), [&](std::uint64_t e) {
+    return std::binary_search(edges.begin(), edges.end(), edge(static_cast<std::uint32_t>(e), static_cast<std::uint32_t>(e >> 32)));
+  });
+}
+
+}  // namespace
+
+std::optional<Bounds> mesh_bounds(const Mesh& mesh) {
+  std::optional<Bounds> bounds;
+  for (const auto& triangle : mesh.triangles)
+    for (const std::int32_t corner : triangle) extend(bounds, mesh.vertices[corner], mesh.vertices[corner]);
+  return bounds;
+}
+
+bool is_degenerate(const Mesh& mesh, int triangle) {
+  const auto& corner = mesh.triangles[triangle];
+  const Eigen::Vector3d& a = mesh.vertices[corner[0]];
+  return (mesh.vertices[corner[1]] - a).cross(mesh.vertices[corner[2]] - a).squaredNorm() == 0;
+}
+
+Mesh weld_vertices(const Mesh& mesh) {
+  Mesh welded;
+  const std::vector<std::uint32_t> id_of = weld_ids(mesh, welded.vertices);
+  welded.triangles.reserve(mesh.triangles.size());
+  for (const auto& triangle : mesh.triangles)
+    welded.triangles.push_back({static_cast<std::int32_t>(id_of[triangle[0]]), static_cast<std::int32_t>(id_of[triangle[1]]),
+                                static_cast<std::int32_t>(id_of[triangle[2]])});
+  return welded;
+}
+
+MeshInfo describe_mesh(const Mesh& mesh) {
+  MeshInfo info;
+  info.triangles = mesh.triangles.size();
+  info.vertices = mesh.vertices.size();
+  info.bounds = mesh_bounds(mesh);
+  for (std::size_t k = 0; k < mesh.triangles.size(); ++k)
+    info.degenerate_triangles += is_degenerate(mesh, static_cast<int>(k));
+  std::vector<Eigen::Vector3d> points;
+  info.closed = closed_with(mesh, weld_ids(mesh, points));
+  info.distinct_vertices = points.size();
+  return info;
+}
+
+std::optional<Bounds> object_bounds(const Object& object) {
+  if (const auto* sphere = std::get_if<Sphere>(&object)) {
+    const Eigen::Vector3d radius = Eigen::Vector3d::Constant(sphere->radius);
+    return Bounds{sphere->center - radius, sphere->center + radius};
+  }
+  if (const auto* triangle = std::get_if<Triangle>(&object)) {
+    std::optional<Bounds> bounds;
+    for (const Eigen::Vector3d& corner : triangle->corners) extend(bounds, corner, corner);
+    return bounds;
+  }
+  if (const auto* mesh = std::get_if<Mesh>(&object)) return mesh_bounds(*mesh);
+  return std::nullopt;
+}
+
+std::optional<Bounds> bounded_objects_bounds(const Scene& scene) {
+  std::optional<Bounds> bounds;
+  for (const Object& object : scene.objects)
+    if (const std::optional<Bounds> box = object_bounds(object)) extend(bounds, box->lower, box->upper);
+  return bounds;
+}
+
+std::vector<std::filesystem::path> scene_mesh_files(const std::filesystem::path& scene_file, const LoadLimits& limits) {
+  std::ifstream in(scene_file, std::ios::binary);
+  std::ostringstream text;
+  text << in.rdbuf();
+  const nlohmann::json root = nlohmann::json::parse(text.str(), [&](int depth, nlohmann::json::parse_event_t, nlohmann::json&) {
+    return depth <= limits.max_json_depth;
+  }, false);
+  if (!root.is_object() || !root.contains("objects") || !root["objects"].is_array())
+    throw InputError(scene_file.string(), "objects", "must be an array");
+  std::vector<std::filesystem::path> files;
+  for (const nlohmann::json& object : root["objects"]) {
+    std::filesystem::path file;
+    for (const char* key : {"stl", "mesh"})
+      if (object.is_object() && object.contains(key) && object[key].is_string())
+        file = scene_file.parent_path() / object[key].get<std::string>();
+    files.push_back(file);
+  }
+  return files;
+}
+
+std::string mesh_file_format(const std::filesystem::path& path) {
+  std::string extension = path.extension().string();
+  for (char& c : extension) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (extension == ".stl") {
+    // As parse_stl decides: binary when the size matches the header's triangle count.
+    std::ifstream in(path, std::ios::binary);
+    char header[84] = {};
+    in.read(header, sizeof header);
+    std::error_code error;
+    const auto size = std::filesystem::file_size(path, error);
+    std::uint32_t count = 0;
+    std::memcpy(&count, header + 80, 4);
+    if (in.gcount() == 84 && !error && size == 84 + 50 * static_cast<std::uintmax_t>(count)) return "stl (binary)";
+    return "stl (ascii)";
+  }
+  return extension.empty() ? "" : extension.substr(1);
+}
+
+}  // namespace raycast
