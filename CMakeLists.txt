@@ -59,6 +59,7 @@ add_library(raycast
   src/hit_data_io.cpp
   src/hit_maps.cpp
   src/image_io.cpp
+  src/image_read.cpp
   src/mesh.cpp
   src/mesh_gen.cpp
   src/mesh_info.cpp
@@ -97,7 +98,14 @@ target_link_libraries(raycast
 add_subdirectory(viewer)
 
 # The command.
-add_executable(raycast_cli cli/main.cpp)
+add_executable(raycast_cli
+  cli/main.cpp
+  cli/camera_options.cpp
+  cli/command.cpp
+  cli/info_command.cpp
+  cli/parse.cpp
+  cli/progress.cpp
+  cli/render_command.cpp)
 set_target_properties(raycast_cli PROPERTIES OUTPUT_NAME raycast)
 target_compile_options(raycast_cli PRIVATE ${RAYCAST_COMPILE_OPTIONS})
 target_link_libraries(raycast_cli PRIVATE raycast raycast_viewer CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb)

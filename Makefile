@@ -2,7 +2,7 @@
 PRESET ?= release
 BUILD := build/$(PRESET)
 
-.PHONY: deps build render test bench asan fuzz clean
+.PHONY: deps build python render test bench asan fuzz clean
 
 deps:
 	scripts/install-deps
@@ -15,9 +15,13 @@ build: deps
 render: build
 	$(BUILD)/raycast render -o out --stats
 
-# Runs every test.
-test: build
-	ctest --preset $(PRESET)
+# Builds the Python package into the project's .venv (pip install . without build isolation).
+python: deps
+	scripts/python-build $(PRESET)
+
+# Runs every test, C++ (ctest) and Python (pytest); the last line counts them all.
+test: build python
+	scripts/run-tests $(PRESET)
 
 # The benchmark: generated scenes at 1920x1080, raycast against Embree 3 (a table and a JSON file).
 bench: build

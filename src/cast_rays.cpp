@@ -57,10 +57,11 @@ void store(const Scene& scene, const RayBatch& batch, std::size_t k, const Ray& 
   for (int axis = 0; axis < 3; ++axis) out.normal[3 * k + axis] = hit->normal[axis];
 }
 
-// The rays of one run, each as first_hit finds it: runs that share an origin and a
-// t_min go through the sixteen-ray bundles, others one ray at a time.
+// The rays of one run, each as first_hit finds it: through the BVH, runs that share
+// an origin and a t_min go in sixteen-ray bundles, others one ray at a time.
 void cast_run(const Scene& scene, const SceneBvh& bvh, const RayBatch& batch, std::size_t first,
-              std::size_t count, const std::optional<BvhOrigin>& shared_origin, const HitArrays& out) {
+              std::size_t count, const std::optional<BvhOrigin>& shared_origin, Accelerator accelerator,
+              const HitArrays& out) {
   constexpr std::size_t run = 16;
   std::array<Ray, run> rays;
   std::array<std::optional<Hit>, run> hits;
@@ -68,7 +69,9 @@ void cast_run(const Scene& scene, const SceneBvh& bvh, const RayBatch& batch, st
     const std::size_t n = std::min(run, first + count - start);
     for (std::size_t r = 0; r < n; ++r) rays[r] = batch.ray(start + r);
     const bool one_t_min = batch.t_min_stride == 0;
-    if (shared_origin && one_t_min) {
+    if (accelerator == Accelerator::exhaustive) {
+      for (std::size_t r = 0; r < n; ++r) hits[r] = first_hit(scene, rays[r], batch.min_t(start + r));
+    } else if (shared_origin && one_t_min) {
       first_hits_bvh(scene, bvh, *shared_origin, std::span<const Ray>(rays.data(), n), batch.min_t(start), hits);
     } else {
       for (std::size_t r = 0; r < n; ++r) {
@@ -104,7 +107,7 @@ void check_ray_batch(const RayBatch& batch) {
 }
 
 void cast_rays(const Scene& scene, const SceneBvh& bvh, const RayBatch& batch, const HitArrays& out,
-               const CancelFlag* cancel) {
+               const CancelFlag* cancel, Accelerator accelerator) {
   // One origin for every ray (a camera, a lidar): its per-origin values are made once.
   std::optional<BvhOrigin> shared_origin;
   if (batch.origin_stride == 0 && batch.count > 0)
@@ -112,7 +115,7 @@ void cast_rays(const Scene& scene, const SceneBvh& bvh, const RayBatch& batch, c
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, batch.count, batch_grain),
                     [&](const tbb::blocked_range<std::size_t>& range) {
     if (cancel && cancel->load(std::memory_order_relaxed)) return;
-    cast_run(scene, bvh, batch, range.begin(), range.size(), shared_origin, out);
+    cast_run(scene, bvh, batch, range.begin(), range.size(), shared_origin, accelerator, out);
   });
   if (cancel && cancel->load()) throw Cancelled();
 }

@@ -12,7 +12,7 @@
 #include <sstream>
 #include <stdexcept>
 
-#include <stb_image.h>
+#include "raycast/image_read.h"
 
 extern char** environ;
 
@@ -28,15 +28,7 @@ std::optional<fs::path> seed_scenes_folder() {
   return std::nullopt;
 }
 
-Image read_png(const fs::path& path) {
-  int width = 0, height = 0, channels = 0;
-  unsigned char* data = stbi_load(path.c_str(), &width, &height, &channels, 0);
-  if (data == nullptr) throw std::runtime_error("cannot read PNG " + path.string());
-  Image image{width, height, channels, {}};
-  image.pixels.assign(data, data + static_cast<std::size_t>(width) * height * channels);
-  stbi_image_free(data);
-  return image;
-}
+Image read_png(const fs::path& path) { return load_png(path); }
 
 namespace {
 std::string read_text(const fs::path& path) {

@@ -6,6 +6,7 @@
 
 #include "raycast/bvh.h"
 #include "raycast/ray_batch.h"
+#include "raycast/render.h"
 #include "raycast/scene.h"
 
 namespace raycast {
@@ -28,10 +29,11 @@ void check_ray_batch(const RayBatch& batch);
 // For each ray k, its first hit with t_min(k) <= t <= t_max(k): the nearest hit at or
 // after t_min(k), the same object, primitive, t bits and normal bits as
 // first_hit(scene, ray, t_min(k)) returns, kept when its t is at most t_max(k). The
-// fast path (bvh, built from scene) does the work, in parallel (oneTBB); rays that
-// share an origin go through it sixteen at a time. Stops with Cancelled when
-// *cancel is set. The results do not depend on the number of threads.
+// fast path (bvh, built from scene) does the work, or with Accelerator::exhaustive
+// the exact path itself, first_hit; in parallel (oneTBB), and rays that share an
+// origin go through the BVH sixteen at a time. Stops with Cancelled when *cancel is
+// set. The results do not depend on the number of threads.
 void cast_rays(const Scene& scene, const SceneBvh& bvh, const RayBatch& batch, const HitArrays& out,
-               const CancelFlag* cancel = nullptr);
+               const CancelFlag* cancel = nullptr, Accelerator accelerator = Accelerator::bvh);
 
 }  // namespace raycast

@@ -6,7 +6,7 @@ counts and parities, inside/outside tests of closed meshes, and the CSC 317 cour
 id, depth and normal images, all on numpy arrays, without the GIL, on every core.
 """
 
-from raycast._core import Camera, InputError, __version__, get_threads, set_threads
+from raycast._core import Camera, InputError, __version__, get_threads, read_png, set_threads
 from raycast._scene import Hits, IntersectionLists, Scene, load_mesh, load_scene
 
 __all__ = [
@@ -19,5 +19,6 @@ __all__ = [
     "get_threads",
     "load_mesh",
     "load_scene",
+    "read_png",
     "set_threads",
 ]

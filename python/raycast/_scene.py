@@ -239,7 +239,7 @@ class Scene:
     # Queries
 
     def cast_rays(self, origins: ArrayLike, directions: Optional[ArrayLike] = None, t_min: ArrayLike = 0.0,
-                  t_max: ArrayLike = np.inf, *, threads: Optional[int] = None) -> Hits:
+                  t_max: ArrayLike = np.inf, *, threads: Optional[int] = None, accelerator: str = "bvh") -> Hits:
         """The first hit of each ray with t_min <= t <= t_max.
 
         Args:
@@ -250,6 +250,8 @@ class Scene:
                 units of the direction's length).
             t_min, t_max: scalars or arrays that broadcast to the leading shape.
             threads: threads for this call (default: raycast.set_threads, else every core).
+            accelerator: "bvh" (the fast path) or "exhaustive" (the textbook loop over every
+                object, the exact reference); both give the same answers, bit for bit.
 
         Returns:
             Hits with the leading shape. For every ray the result equals the C++ exact path
@@ -260,7 +262,7 @@ class Scene:
             ValueError: wrong shapes or dtypes, NaN or Inf in the rays, a zero direction, t_min > t_max.
         """
         shape, o, d, low, high = _ray_arguments(origins, directions, t_min, t_max)
-        t, obj, prim, uv, normal = self._core.cast_rays(o, d, low, high, _threads(threads))
+        t, obj, prim, uv, normal = self._core.cast_rays(o, d, low, high, _threads(threads), accelerator)
         return Hits(t.reshape(shape), obj.reshape(shape), prim.reshape(shape),
                     uv.reshape(shape + (2,)), normal.reshape(shape + (3,)))
 

@@ -81,12 +81,12 @@ void bind_camera(nb::module_& m) {
            "length is 1, so a viewing ray's t is the depth along the optical axis (z in camera\n"
            "coordinates). Raises ValueError when K has skew or is not of that form, or the transform\n"
            "is not rigid.")
-      .def_prop_ro("eye", [](const raycast::Camera& c) { return to_numpy(c.eye); }, "The eye, a (3,) array.")
-      .def_prop_ro("u", [](const raycast::Camera& c) { return to_numpy(c.u); }, "Unit vector to the right of the image.")
-      .def_prop_ro("v", [](const raycast::Camera& c) { return to_numpy(c.v); }, "Unit vector up the image.")
-      .def_prop_ro("w", [](const raycast::Camera& c) { return to_numpy(c.w); }, "Unit vector backwards (the view is -w).")
-      .def_prop_ro("look", [](const raycast::Camera& c) { return to_numpy(-c.w); }, "Unit viewing direction, -w.")
-      .def_prop_ro("up", [](const raycast::Camera& c) { return to_numpy(c.v); }, "Unit up vector, v.")
+      .def_prop_ro("eye", [](const raycast::Camera& c) { return to_numpy(c.eye); }, nb::rv_policy::move, "The eye, a (3,) array.")
+      .def_prop_ro("u", [](const raycast::Camera& c) { return to_numpy(c.u); }, nb::rv_policy::move, "Unit vector to the right of the image.")
+      .def_prop_ro("v", [](const raycast::Camera& c) { return to_numpy(c.v); }, nb::rv_policy::move, "Unit vector up the image.")
+      .def_prop_ro("w", [](const raycast::Camera& c) { return to_numpy(c.w); }, nb::rv_policy::move, "Unit vector backwards (the view is -w).")
+      .def_prop_ro("look", [](const raycast::Camera& c) { return to_numpy(-c.w); }, nb::rv_policy::move, "Unit viewing direction, -w.")
+      .def_prop_ro("up", [](const raycast::Camera& c) { return to_numpy(c.v); }, nb::rv_policy::move, "Unit up vector, v.")
       .def_ro("focal_length", &raycast::Camera::focal_length, "Distance from the eye to the image plane.")
       .def_ro("width", &raycast::Camera::width, "Width of the image plane, in scene units.")
       .def_ro("height", &raycast::Camera::height, "Height of the image plane, in scene units.")

@@ -16,6 +16,7 @@
 #include "bindings.h"
 #include "checks.h"
 #include "raycast/cast_rays.h"
+#include "raycast/image_read.h"
 #include "raycast/limits.h"
 #include "raycast/mesh_io.h"
 #include "raycast/render.h"
@@ -73,6 +74,12 @@ std::pair<T*, nb::ndarray<nb::numpy, T>> empty_array(std::initializer_list<std::
   T* data = new T[size];
   nb::capsule release(data, [](void* p) noexcept { delete[] static_cast<T*>(p); });
   return {data, nb::ndarray<nb::numpy, T>(data, shape, release)};
+}
+
+raycast::Accelerator accelerator_of(const std::string& name) {
+  if (name == "bvh") return raycast::Accelerator::bvh;
+  if (name == "exhaustive") return raycast::Accelerator::exhaustive;
+  throw std::invalid_argument("accelerator: expected 'bvh' or 'exhaustive', got '" + name + "'");
 }
 
 int add_object(SceneHandle& handle, raycast::Object object) {
@@ -181,7 +188,8 @@ void bind_scene(nb::module_& m) {
            "The scene's camera (a raycast.Camera).")
       .def("cast_rays",
            [](SceneHandle& h, const RowsView& origins, const RowsView& directions, const ValuesView& t_min,
-              const ValuesView& t_max, int threads) {
+              const ValuesView& t_max, int threads, const std::string& accelerator) {
+             const raycast::Accelerator search = accelerator_of(accelerator);
              const raycast::RayBatch batch = batch_of(origins, directions, t_min, t_max);
              const std::size_t n = batch.count;
              auto [t, t_array] = empty_array<double>({n});
@@ -193,11 +201,13 @@ void bind_scene(nb::module_& m) {
              run_query(threads, n >= large_batch, [&](const raycast::CancelFlag* cancel) {
                std::shared_lock lock(h.objects_lock);
                raycast::check_ray_batch(batch);
-               raycast::cast_rays(h.scene, h.current_bvh(), batch, out, cancel);
+               static const raycast::SceneBvh no_bvh;
+               const raycast::SceneBvh& bvh = search == raycast::Accelerator::bvh ? h.current_bvh() : no_bvh;
+               raycast::cast_rays(h.scene, bvh, batch, out, cancel, search);
              });
              return nb::make_tuple(t_array, object_array, primitive_array, uv_array, normal_array);
            },
-           "origins"_a, "directions"_a, "t_min"_a, "t_max"_a, "threads"_a = 0,
+           "origins"_a, "directions"_a, "t_min"_a, "t_max"_a, "threads"_a = 0, "accelerator"_a = "bvh",
            "First hits of (n, 3) rays: (t, object, primitive, uv, normal) arrays (see raycast.Scene.cast_rays).")
       .def("render",
            [](SceneHandle& h, int width, int height, std::optional<raycast::Camera> camera, int threads) {
@@ -239,6 +249,14 @@ void bind_scene(nb::module_& m) {
           return nb::make_tuple(to_numpy(std::move(vertices), {n, 3}), to_numpy(std::move(faces), {t, 3}));
         },
         "path"_a, "Reads a mesh file (.stl, .obj, .ply): (vertices (n, 3) float64, faces (m, 3) int32). Raises InputError.");
+  m.def("read_png",
+        [](const std::string& path) {
+          raycast::Image image = raycast::load_png(path);
+          const std::size_t h = image.height, w = image.width, c = image.channels;
+          if (c == 1) return to_numpy(std::move(image.pixels), {h, w});
+          return to_numpy(std::move(image.pixels), {h, w, c});
+        },
+        "path"_a, "Reads an 8-bit PNG as a uint8 array (H, W) or (H, W, C), to compare renders with images.");
 }
 
 }  // namespace raycast_python
