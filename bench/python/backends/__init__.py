@@ -1,0 +1,1 @@
+"""One module per library, each the same small interface (see `base.Backend`)."""

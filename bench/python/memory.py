@@ -1,0 +1,28 @@
+"""Peak resident memory of this process, from Linux's /proc (VmHWM), and a reset of it."""
+
+import gc
+
+
+def _status_kib(field):
+    with open("/proc/self/status") as status:
+        for line in status:
+            if line.startswith(field + ":"):
+                return int(line.split()[1])
+    raise RuntimeError(f"/proc/self/status has no {field}")
+
+
+def resident_bytes():
+    """The resident memory now (VmRSS)."""
+    return _status_kib("VmRSS") * 1024
+
+
+def peak_bytes():
+    """The peak resident memory since the last `reset_peak` (VmHWM)."""
+    return _status_kib("VmHWM") * 1024
+
+
+def reset_peak():
+    """Sets the peak to the present resident memory (writing 5 to clear_refs)."""
+    gc.collect()
+    with open("/proc/self/clear_refs", "w") as clear:
+        clear.write("5")
