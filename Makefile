@@ -2,7 +2,7 @@
 PRESET ?= release
 BUILD := build/$(PRESET)
 
-.PHONY: deps build python render test bench asan fuzz clean
+.PHONY: deps build python render test bench bench-python asan fuzz clean
 
 deps:
 	scripts/install-deps
@@ -26,6 +26,12 @@ test: build python
 # The benchmark: generated scenes at 1920x1080, raycast against Embree 3 (a table and a JSON file).
 bench: build
 	$(BUILD)/raycast_bench --json $(BUILD)/raycast_bench.json
+
+# The Python benchmark: raycast's package against Open3D, Mitsuba 3, embreex and trimesh,
+# in its own environment (build/bench-venv); a table and build/bench-python/bench_python.json.
+# BENCH_PYTHON_ARGS passes options (bench/python/bench_python.py --help).
+bench-python: deps
+	$$(bench/python/setup-env) bench/python/bench_python.py $(BENCH_PYTHON_ARGS)
 
 # The whole test suite under AddressSanitizer + UndefinedBehaviorSanitizer.
 asan: deps
