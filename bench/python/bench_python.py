@@ -23,6 +23,7 @@ sys.path.insert(0, HERE)
 
 import data  # noqa: E402
 import memory  # noqa: E402
+import raycast_extras  # noqa: E402
 import report  # noqa: E402
 import timing  # noqa: E402
 from backends.base import THREADS  # noqa: E402
@@ -154,8 +155,24 @@ def measure_memory(key, mesh, settings, args):
                "--cache", args.cache, "--shared", args.shared]
     done = subprocess.run(command, capture_output=True, text=True, check=False)
     if done.returncode != 0:
-        return {"error": done.stderr.strip().splitlines()[-1] if done.stderr.strip() else f"exit {done.returncode}"}
+        return {"error": (done.stderr.strip().splitlines() or [f"exit {done.returncode}"])[-1]}
     return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def measure_raycast_extras(args, mesh="330k"):
+    """raycast's Python-side overhead (in this process) and its 10M-ray peak memory (in a
+    fresh one), on the 330k-triangle mesh."""
+    print(f"bench-python: raycast overhead and memory ({mesh})", file=sys.stderr, flush=True)
+    arrays = data.load(mesh, args.cache, args.shared)
+    overhead = raycast_extras.python_overhead(arrays["vertices"], arrays["faces"], args.overhead_rays, args.rounds)
+    command = [sys.executable, os.path.abspath(__file__), "--raycast-memory-worker", mesh, "--memory-rays",
+               str(args.memory_rays), "--cache", args.cache, "--shared", args.shared]
+    done = subprocess.run(command, capture_output=True, text=True, check=False)
+    if done.returncode == 0:
+        peak = json.loads(done.stdout.strip().splitlines()[-1])
+    else:
+        peak = {"error": (done.stderr.strip().splitlines() or [f"exit {done.returncode}"])[-1]}
+    return {"mesh": mesh, "overhead": overhead, "memory": peak}
 
 
 def main():
@@ -170,11 +187,18 @@ def main():
     parser.add_argument("--json", default=os.path.join(REPO, "build", "bench-python", "bench_python.json"))
     parser.add_argument("--cache", default=os.path.join(REPO, "build", "bench-python", "cache"))
     parser.add_argument("--shared", default=os.environ.get("RAYCAST_SHARED_DIR", os.path.join(REPO, "..", "shared")))
+    parser.add_argument("--overhead-rays", type=int, default=1_000_000, help="rays of the Python-overhead figure")
+    parser.add_argument("--memory-rays", type=int, default=10_000_000, help="rays of raycast's own memory figure")
     parser.add_argument("--memory-worker", nargs=3, metavar=("LIBRARY", "MESH", "SETTINGS"), help=argparse.SUPPRESS)
+    parser.add_argument("--raycast-memory-worker", metavar="MESH", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.memory_worker:
         key, mesh, settings = args.memory_worker
         memory_worker(key, mesh, json.loads(settings), args)
+        return
+    if args.raycast_memory_worker:
+        arrays = data.load(args.raycast_memory_worker, args.cache, args.shared)
+        print(json.dumps(raycast_extras.memory_10m(arrays["vertices"], arrays["faces"], args.memory_rays)))
         return
     keys = args.libraries.split(",")
     unknown = [k for k in keys if k not in BACKENDS]
@@ -195,6 +219,8 @@ def main():
                 settings = {kind: results["meshes"][mesh]["ray_sets"][kind]["libraries"][b.name]["settings"]
                             for kind in ("camera", "random")}
                 results["meshes"][mesh]["libraries"][b.name]["memory"] = measure_memory(key, mesh, settings, args)
+    if "raycast" in keys:
+        results["raycast"] = measure_raycast_extras(args)
     os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
     with open(args.json, "w") as out:
         json.dump(results, out, indent=1)

@@ -54,4 +54,50 @@ def markdown(results):
         for label, row in c.get("libraries", {}).items():
             lines.append(f"| {mesh} | {c['points']} | {label} | {row['mpoints_per_s']:.2f} | {row['errors']} | "
                          f"{row['error_rate'] * 100:.3f}% |")
+    if "raycast" in results:
+        lines += ["", *_raycast_extras(results["raycast"])]
+    if any("raycast" in r["libraries"] for m in results["meshes"].values() for r in m["ray_sets"].values()):
+        lines += ["", *_targets(results)]
     return "\n".join(lines)
+
+
+def _raycast_extras(extras):
+    overhead, peak = extras["overhead"], extras["memory"]
+    medians = overhead["medians_s"]
+    lines = [f"### raycast alone ({extras['mesh']} mesh, random rays)", "",
+             f"- Python-side overhead, {overhead['rays']} rays: whole cast_rays {medians['whole call'] * 1e3:.1f} ms, "
+             f"the extension call alone {medians['extension call'] * 1e3:.1f} ms: "
+             f"{overhead['python_layer_share'] * 100:.1f}% more; the whole call on an empty scene "
+             f"{medians['whole call, empty scene'] * 1e3:.1f} ms "
+             f"({overhead['empty_scene_share'] * 100:.1f}% of the mesh call, an upper bound on the binding's share)."]
+    if "error" in peak:
+        lines.append(f"- Peak memory of {peak.get('rays', 'the')} rays: failed ({peak['error']})")
+    else:
+        lines.append(f"- Peak memory of one call on {peak['rays']} float64 rays: inputs {peak['inputs_bytes'] / 2**20:.0f} MB "
+                     f"+ added by the call {peak['added_bytes'] / 2**20:.0f} MB (outputs {peak['outputs_bytes'] / 2**20:.0f} MB): "
+                     f"{peak['peak_over_inputs_plus_outputs']:.3f} x (inputs + outputs)")
+    return lines
+
+
+def _targets(results):
+    """Issue 8's speed and correctness targets, met or missed, from the figures above."""
+    lines = ["### Targets (issue 8, section 5)", "",
+             "| mesh | ray set | raycast Mrays/s | fastest peer | ÷ fastest (≥ 1.0) | ÷ Open3D (≥ 3.0) |",
+             "|---|---|---:|---|---:|---:|"]
+    for mesh, m in results["meshes"].items():
+        for kind, r in m["ray_sets"].items():
+            rows = r["libraries"]
+            if "raycast" not in rows:
+                continue
+            ours = rows["raycast"]["mrays_per_s"]
+            peers = {name: row["mrays_per_s"] for name, row in rows.items() if name != "raycast"}
+            if not peers:
+                continue
+            best = max(peers, key=peers.get)
+            open3d = f"{ours / peers['Open3D']:.2f}" if "Open3D" in peers else "-"
+            lines.append(f"| {mesh} | {kind} | {ours:.2f} | {best} {peers[best]:.2f} | {ours / peers[best]:.2f} | {open3d} |")
+    for mesh, m in results["meshes"].items():
+        row = m["contains"].get("libraries", {}).get("raycast")
+        if row is not None:
+            lines.append(f"\n- contains on {mesh}: {row['errors']} errors in {m['contains']['points']} points (target 0)")
+    return lines
