@@ -16,6 +16,8 @@ namespace {
 
 // Pages never pipeline more than a few requests; 16 workers leave room for 8 clients and more.
 constexpr std::size_t worker_threads = 16;
+// No page sends more headers; a request with more is refused unread.
+constexpr std::size_t max_headers = 64;
 // Clients remembered for dropping stale cameras; past this the table starts afresh.
 constexpr std::size_t max_clients = 1024;
 
@@ -81,6 +83,11 @@ bool Server::allowed_host(const httplib::Request& request) const {
 }
 
 void Server::route(const httplib::Request& request, httplib::Response& response) {
+  if (request.headers.size() > max_headers)
+    return send_error(response, 431, "more than " + std::to_string(max_headers) + " header fields");
+  if ((request.has_header("Content-Length") && request.get_header_value("Content-Length") != "0") ||
+      request.has_header("Transfer-Encoding"))
+    return send_error(response, 400, "requests to the viewer carry no body");
   if (!allowed_host(request)) return send_error(response, 403, "Host header must be 127.0.0.1:PORT or localhost:PORT");
   try {
     if (request.path == "/api/frame") return serve_frame(request, response);

@@ -1,6 +1,7 @@
 // `raycast view`: the command-line options and the serving loop around Server.
 
 #include <atomic>
+#include <chrono>
 #include <csignal>
 #include <iostream>
 #include <thread>
@@ -72,14 +73,20 @@ int run_view(const ViewParams& params) {
             << (params.host.find(':') != std::string::npos ? "[" + params.host + "]" : params.host) << ":" << port
             << "/ (Ctrl-C stops)" << std::endl;
 
-  std::atomic<bool> stopping = false;
+  std::atomic<bool> stopping = false, stopped = false;
   std::thread stopper([&] {
     int signal = 0;
     sigwait(&stop_signals, &signal);
     stopping = true;
-    server.stop();
+    // stop() does nothing to a server that is not listening yet, so it is repeated
+    // until listen() has returned (a signal can come right after the URL is printed).
+    while (!stopped) {
+      server.stop();
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
   });
   server.listen();
+  stopped = true;
   // Should listen() fail on its own, the stopper is woken the way Ctrl-C would wake it.
   if (!stopping) kill(getpid(), SIGTERM);
   stopper.join();
