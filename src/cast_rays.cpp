@@ -61,11 +61,13 @@ void store(const Scene& scene, const RayBatch& batch, std::size_t k, const Ray& 
 // an origin and a t_min go in sixteen-ray bundles, others one ray at a time.
 void cast_run(const Scene& scene, const SceneBvh& bvh, const RayBatch& batch, std::size_t first,
               std::size_t count, const std::optional<BvhOrigin>& shared_origin, Accelerator accelerator,
-              const HitArrays& out) {
+              const HitArrays& out, const CancelFlag* cancel) {
   constexpr std::size_t run = 16;
   std::array<Ray, run> rays;
   std::array<std::optional<Hit>, run> hits;
   for (std::size_t start = first; start < first + count; start += run) {
+    // Checked per run: a run of the exhaustive loop over a big mesh takes milliseconds.
+    if (cancel && cancel->load(std::memory_order_relaxed)) return;
     const std::size_t n = std::min(run, first + count - start);
     for (std::size_t r = 0; r < n; ++r) rays[r] = batch.ray(start + r);
     const bool one_t_min = batch.t_min_stride == 0;
@@ -114,8 +116,7 @@ void cast_rays(const Scene& scene, const SceneBvh& bvh, const RayBatch& batch, c
     shared_origin = make_bvh_origin(bvh, batch.ray(0).origin);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, batch.count, batch_grain),
                     [&](const tbb::blocked_range<std::size_t>& range) {
-    if (cancel && cancel->load(std::memory_order_relaxed)) return;
-    cast_run(scene, bvh, batch, range.begin(), range.size(), shared_origin, accelerator, out);
+    cast_run(scene, bvh, batch, range.begin(), range.size(), shared_origin, accelerator, out, cancel);
   });
   if (cancel && cancel->load()) throw Cancelled();
 }

@@ -25,12 +25,14 @@ namespace {
 raycast::Camera make_checked_camera(const std::array<double, 3>& eye, const std::array<double, 3>& look,
                                     const std::array<double, 3>& up, double focal_length, double width,
                                     double height) {
+  const Eigen::Vector3d eye_point = checked_vector(eye, "eye");
   const Eigen::Vector3d look_vector = checked_direction(look, "look");
   const Eigen::Vector3d up_vector = checked_direction(up, "up");
+  checked_size(focal_length, "focal_length");
+  checked_size(width, "width");
+  checked_size(height, "height");
   try {
-    return raycast::make_camera(checked_vector(eye, "eye"), look_vector, up_vector,
-                                checked_size(focal_length, "focal_length"), checked_size(width, "width"),
-                                checked_size(height, "height"));
+    return raycast::make_camera(eye_point, look_vector, up_vector, focal_length, width, height);
   } catch (const std::invalid_argument&) {
     throw std::invalid_argument("up: must not be parallel to look");
   }

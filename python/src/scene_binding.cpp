@@ -8,6 +8,7 @@
 #include <variant>
 
 #include <nanobind/stl/array.h>
+#include <nanobind/stl/filesystem.h>
 #include <nanobind/stl/optional.h>
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/unique_ptr.h>
@@ -234,10 +235,10 @@ void bind_scene(nb::module_& m) {
            "The course's id, depth and normal images as uint8 arrays (H, W, 3), (H, W), (H, W, 3).");
 
   m.def("load_scene",
-        [](const std::string& path) { return std::make_unique<SceneHandle>(raycast::load_scene(path)); },
+        [](const std::filesystem::path& path) { return std::make_unique<SceneHandle>(raycast::load_scene(path)); },
         "path"_a, "Reads a scene file (the course JSON) and the meshes it names. Raises InputError.");
   m.def("load_mesh",
-        [](const std::string& path) {
+        [](const std::filesystem::path& path) {
           raycast::Mesh mesh = raycast::load_mesh(path);
           const std::size_t n = mesh.vertices.size(), t = mesh.triangles.size();
           std::vector<double> vertices(3 * n);
@@ -250,7 +251,7 @@ void bind_scene(nb::module_& m) {
         },
         "path"_a, "Reads a mesh file (.stl, .obj, .ply): (vertices (n, 3) float64, faces (m, 3) int32). Raises InputError.");
   m.def("read_png",
-        [](const std::string& path) {
+        [](const std::filesystem::path& path) {
           raycast::Image image = raycast::load_png(path);
           const std::size_t h = image.height, w = image.width, c = image.channels;
           if (c == 1) return to_numpy(std::move(image.pixels), {h, w});
