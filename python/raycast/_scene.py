@@ -266,6 +266,76 @@ class Scene:
         return Hits(t.reshape(shape), obj.reshape(shape), prim.reshape(shape),
                     uv.reshape(shape + (2,)), normal.reshape(shape + (3,)))
 
+    def occluded(self, origins: ArrayLike, directions: Optional[ArrayLike] = None, t_min: ArrayLike = 0.0,
+                 t_max: ArrayLike = np.inf, *, threads: Optional[int] = None) -> np.ndarray:
+        """Whether each ray hits anything with t_min <= t <= t_max (the any-hit test).
+
+        Takes the rays as cast_rays does. Uses the first-hit tests themselves, so for every
+        ray ``occluded == (cast_rays(...).t < inf)``; it stops at the first hit it finds.
+
+        Returns:
+            bool array of the rays' leading shape.
+        """
+        shape, o, d, low, high = _ray_arguments(origins, directions, t_min, t_max)
+        return self._core.occluded(o, d, low, high, _threads(threads)).view(np.bool_).reshape(shape)
+
+    def count_intersections(self, origins: ArrayLike, directions: Optional[ArrayLike] = None, t_min: ArrayLike = 0.0,
+                            t_max: ArrayLike = np.inf, *, threads: Optional[int] = None) -> np.ndarray:
+        """The number of surfaces each ray crosses with t_min <= t <= t_max.
+
+        Takes the rays as cast_rays does. Each triangle, sphere root and plane crossed counts
+        once. The count is exact: a ray through an edge or a vertex shared by several
+        triangles crosses exactly one of them (a consistent tie rule, simulation of
+        simplicity, on exactly computed signs), so the parity on a closed mesh is odd from
+        inside and even from outside, whatever the ray. Where a ray passes exactly through
+        the boundary edge of an open mesh, that rule may give the crossing to the missing
+        neighbour: count 0 where cast_rays, whose tests include edges, reports a hit.
+        A tangent ray counts a sphere twice (its double root), keeping the parity even.
+
+        Returns:
+            int32 array of the rays' leading shape.
+        """
+        shape, o, d, low, high = _ray_arguments(origins, directions, t_min, t_max)
+        return self._core.count_intersections(o, d, low, high, _threads(threads)).reshape(shape)
+
+    def list_intersections(self, origins: ArrayLike, directions: Optional[ArrayLike] = None, t_min: ArrayLike = 0.0,
+                           t_max: ArrayLike = np.inf, *, threads: Optional[int] = None) -> IntersectionLists:
+        """Every crossing of every ray with t_min <= t <= t_max, sorted by t (then object,
+        then triangle): exactly the crossings count_intersections counts, in CSR form.
+
+        Takes the rays as cast_rays does; rays are numbered in their flattened (C) order.
+        """
+        shape, o, d, low, high = _ray_arguments(origins, directions, t_min, t_max)
+        offsets, t, obj, prim = self._core.list_intersections(o, d, low, high, _threads(threads))
+        return IntersectionLists(offsets, t, obj, prim, shape)
+
+    def contains(self, points: ArrayLike, object: int, *, threads: Optional[int] = None) -> np.ndarray:
+        """Whether each point is inside the closed mesh ``object``, by the exact parity of one
+        ray per point (see count_intersections). A point within rounding distance of the
+        surface may go either way.
+
+        Args:
+            points: (..., 3), float64 or float32.
+            object: the index of a closed mesh: every edge shared by exactly two triangles
+                that run it in opposite directions.
+
+        Returns:
+            bool array of the points' leading shape.
+
+        Raises:
+            ValueError: bad points, or the object is not a closed mesh.
+        """
+        points = _real_array(points, "points")
+        if points.ndim < 1 or points.shape[-1] != 3:
+            raise ValueError(f"points: expected shape (..., 3), got {points.shape}")
+        shape = points.shape[:-1]
+        rows = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+        bad = ~(np.isfinite(rows) & (np.abs(rows) <= 1e60)).all(axis=1)
+        if bad.any():
+            raise ValueError(f"points: point {int(np.flatnonzero(bad)[0])} has a component that is not finite "
+                             "or exceeds 1e60 in magnitude")
+        return self._core.contains(rows, int(object), _threads(threads)).view(np.bool_).reshape(shape)
+
     def render(self, width: int = 640, height: int = 360, camera: Optional[_core.Camera] = None, *,
                threads: Optional[int] = None) -> dict:
         """The course's false-colour images of one viewing ray per pixel (min_t = 1).

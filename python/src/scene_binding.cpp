@@ -20,6 +20,7 @@
 #include "raycast/image_read.h"
 #include "raycast/limits.h"
 #include "raycast/mesh_io.h"
+#include "raycast/ray_queries.h"
 #include "raycast/render.h"
 #include "raycast/scene_io.h"
 #include "run_query.h"
@@ -210,6 +211,66 @@ void bind_scene(nb::module_& m) {
            },
            "origins"_a, "directions"_a, "t_min"_a, "t_max"_a, "threads"_a = 0, "accelerator"_a = "bvh",
            "First hits of (n, 3) rays: (t, object, primitive, uv, normal) arrays (see raycast.Scene.cast_rays).")
+      .def("occluded",
+           [](SceneHandle& h, const RowsView& origins, const RowsView& directions, const ValuesView& t_min,
+              const ValuesView& t_max, int threads) {
+             const raycast::RayBatch batch = batch_of(origins, directions, t_min, t_max);
+             auto [out, array] = empty_array<std::uint8_t>({batch.count});
+             run_query(threads, batch.count >= large_batch, [&](const raycast::CancelFlag* cancel) {
+               std::shared_lock lock(h.objects_lock);
+               raycast::check_ray_batch(batch);
+               raycast::occluded(h.current_bvh(), batch, out, cancel);
+             });
+             return array;
+           },
+           "origins"_a, "directions"_a, "t_min"_a, "t_max"_a, "threads"_a = 0,
+           "Any hit within [t_min, t_max] of (n, 3) rays: uint8 0 / 1 (see raycast.Scene.occluded).")
+      .def("count_intersections",
+           [](SceneHandle& h, const RowsView& origins, const RowsView& directions, const ValuesView& t_min,
+              const ValuesView& t_max, int threads) {
+             const raycast::RayBatch batch = batch_of(origins, directions, t_min, t_max);
+             auto [out, array] = empty_array<std::int32_t>({batch.count});
+             run_query(threads, batch.count >= large_batch, [&](const raycast::CancelFlag* cancel) {
+               std::shared_lock lock(h.objects_lock);
+               raycast::check_ray_batch(batch);
+               raycast::count_intersections(h.current_bvh(), batch, out, cancel);
+             });
+             return array;
+           },
+           "origins"_a, "directions"_a, "t_min"_a, "t_max"_a, "threads"_a = 0,
+           "Crossings within [t_min, t_max] of (n, 3) rays, exact parity (see raycast.Scene.count_intersections).")
+      .def("list_intersections",
+           [](SceneHandle& h, const RowsView& origins, const RowsView& directions, const ValuesView& t_min,
+              const ValuesView& t_max, int threads) {
+             const raycast::RayBatch batch = batch_of(origins, directions, t_min, t_max);
+             raycast::IntersectionList list;
+             run_query(threads, batch.count >= large_batch, [&](const raycast::CancelFlag* cancel) {
+               std::shared_lock lock(h.objects_lock);
+               raycast::check_ray_batch(batch);
+               list = raycast::list_intersections(h.current_bvh(), batch, cancel);
+             });
+             const std::size_t rays = list.offsets.size(), crossings = list.t.size();
+             return nb::make_tuple(to_numpy(std::move(list.offsets), {rays}), to_numpy(std::move(list.t), {crossings}),
+                                   to_numpy(std::move(list.object), {crossings}),
+                                   to_numpy(std::move(list.primitive), {crossings}));
+           },
+           "origins"_a, "directions"_a, "t_min"_a, "t_max"_a, "threads"_a = 0,
+           "Every crossing of (n, 3) rays in CSR form: (offsets, t, object, primitive).")
+      .def("contains",
+           [](SceneHandle& h, const RowsIn& points, int object, int threads) {
+             const std::size_t n = points.shape(0);
+             auto [out, array] = empty_array<std::uint8_t>({n});
+             run_query(threads, n >= large_batch, [&](const raycast::CancelFlag* cancel) {
+               std::shared_lock lock(h.objects_lock);
+               if (object < 0 || static_cast<std::size_t>(object) >= h.scene.objects.size())
+                 throw std::invalid_argument("object: no object " + std::to_string(object) + " in a scene of " +
+                                             std::to_string(h.scene.objects.size()));
+               raycast::contains(h.scene, h.current_bvh(), points.data(), n, object, out, cancel);
+             });
+             return array;
+           },
+           "points"_a, "object"_a, "threads"_a = 0,
+           "Whether (n, 3) points are inside the closed mesh `object`: uint8 0 / 1 (see raycast.Scene.contains).")
       .def("render",
            [](SceneHandle& h, int width, int height, std::optional<raycast::Camera> camera, int threads) {
              if (width <= 0 || height <= 0)
