@@ -49,7 +49,7 @@ struct RenderOptions {
   int height = 360;
   Passes passes;
   Accelerator accelerator = Accelerator::bvh;
-  RowsDone rows_done;  // progress reports; none when empty
+  RowsDone rows_done{};  // progress reports; none when empty
 };
 
 // Where the time of one render() went.
