@@ -164,7 +164,7 @@ def measure_raycast_extras(args, mesh="330k"):
     fresh one), on the 330k-triangle mesh."""
     print(f"bench-python: raycast overhead and memory ({mesh})", file=sys.stderr, flush=True)
     arrays = data.load(mesh, args.cache, args.shared)
-    overhead = raycast_extras.python_overhead(arrays["vertices"], arrays["faces"], args.overhead_rays, args.rounds)
+    overhead = raycast_extras.python_overhead(arrays["vertices"], arrays["faces"], args.overhead_rays, args.overhead_rounds)
     command = [sys.executable, os.path.abspath(__file__), "--raycast-memory-worker", mesh, "--memory-rays",
                str(args.memory_rays), "--cache", args.cache, "--shared", args.shared]
     done = subprocess.run(command, capture_output=True, text=True, check=False)
@@ -188,6 +188,7 @@ def main():
     parser.add_argument("--cache", default=os.path.join(REPO, "build", "bench-python", "cache"))
     parser.add_argument("--shared", default=os.environ.get("RAYCAST_SHARED_DIR", os.path.join(REPO, "..", "shared")))
     parser.add_argument("--overhead-rays", type=int, default=1_000_000, help="rays of the Python-overhead figure")
+    parser.add_argument("--overhead-rounds", type=int, default=9)
     parser.add_argument("--memory-rays", type=int, default=10_000_000, help="rays of raycast's own memory figure")
     parser.add_argument("--memory-worker", nargs=3, metavar=("LIBRARY", "MESH", "SETTINGS"), help=argparse.SUPPRESS)
     parser.add_argument("--raycast-memory-worker", metavar="MESH", help=argparse.SUPPRESS)

@@ -14,21 +14,17 @@ _POOL = ThreadPoolExecutor(THREADS)
 
 class Embreex(Backend):
     name = "embreex"
-    # RTC_SCENE_FLAG_ROBUST (embreex's default) against none; how finely the rays are
-    # split between the two threads.
-    variants = {kind: [{"robust": robust, "chunks": chunks}
-                       for robust in (True, False) for chunks in (THREADS, 8 * THREADS)]
-                for kind in ("camera", "random")}
+    # How finely the rays are split between the two threads. The scene keeps embreex's
+    # default flag, RTC_SCENE_FLAG_ROBUST (as trimesh does): without it, runs on this
+    # machine were faster on some ray sets and slower on others, within the noise.
+    variants = {kind: [{"chunks": THREADS}, {"chunks": 8 * THREADS}] for kind in ("camera", "random")}
 
     def build(self, vertices, faces):
-        scenes = {}
-        for robust in (True, False):
-            scene = rtcore_scene.EmbreeScene(robust=robust)
-            TriangleMesh(scene, vertices.astype(np.float32), faces.astype(np.int32))
-            # The scene is committed (its BVH built) on the first run.
-            scene.run(np.zeros((1, 3), np.float32), np.ones((1, 3), np.float32))
-            scenes[robust] = scene
-        return scenes
+        scene = rtcore_scene.EmbreeScene(robust=True)
+        TriangleMesh(scene, vertices.astype(np.float32), faces.astype(np.int32))
+        # The scene is committed (its BVH built) on the first run.
+        scene.run(np.zeros((1, 3), np.float32), np.ones((1, 3), np.float32))
+        return scene
 
     def prepare(self, rays, settings):
         origins = full_origins(rays).astype(np.float32)
@@ -36,8 +32,7 @@ class Embreex(Backend):
         bounds = np.linspace(0, len(origins), settings["chunks"] + 1).astype(int)
         return [(origins[s:e], directions[s:e]) for s, e in zip(bounds[:-1], bounds[1:])]
 
-    def cast(self, scenes, prepared, settings):
-        scene = scenes[settings["robust"]]
+    def cast(self, scene, prepared, settings):
         parts = list(_POOL.map(lambda part: scene.run(part[0], part[1], output=True), prepared))
         return {key: np.concatenate([part[key] for part in parts]) for key in parts[0]}
 
