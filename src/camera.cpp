@@ -41,11 +41,12 @@ Camera make_pinhole_camera(const Eigen::Matrix3d& intrinsics, const Eigen::Matri
     throw std::invalid_argument("world_to_camera: must be a rigid transform [[R, t], [0, 0, 0, 1]] with R a rotation");
 
   // The camera's axes in the world: x right, y down, z forward are the rows of R.
+  // (+ 0.0 turns the negated zeros of an axis-aligned pose into plain zeros.)
   Camera camera;
-  camera.eye = -rotation.transpose() * world_to_camera.topRightCorner<3, 1>();
+  camera.eye = (-rotation.transpose() * world_to_camera.topRightCorner<3, 1>()).array() + 0.0;
   camera.u = rotation.row(0).transpose();
-  camera.v = -rotation.row(1).transpose();
-  camera.w = -rotation.row(2).transpose();
+  camera.v = (-rotation.row(1).transpose()).array() + 0.0;
+  camera.w = (-rotation.row(2).transpose()).array() + 0.0;
   // A pixel centre (j + 1/2, i + 1/2) maps to ((j + 1/2 - cx) / fx, (cy - i - 1/2) / fy)
   // on the plane at distance 1; the course camera's plane is centred, hence the shifts.
   camera.focal_length = 1;

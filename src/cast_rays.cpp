@@ -57,34 +57,44 @@ void store(const Scene& scene, const RayBatch& batch, std::size_t k, const Ray& 
   for (int axis = 0; axis < 3; ++axis) out.normal[3 * k + axis] = hit->normal[axis];
 }
 
-// The rays of one run, each as first_hit finds it: through the BVH, runs that share
-// an origin and a t_min go in sixteen-ray bundles, others one ray at a time.
-void cast_run(const Scene& scene, const SceneBvh& bvh, const RayBatch& batch, std::size_t first,
-              std::size_t count, const std::optional<BvhOrigin>& shared_origin, Accelerator accelerator,
-              const HitArrays& out, const CancelFlag* cancel) {
-  constexpr std::size_t run = 16;
-  std::array<Ray, run> rays;
-  std::array<std::optional<Hit>, run> hits;
-  for (std::size_t start = first; start < first + count; start += run) {
-    // Checked per run: a run of the exhaustive loop over a big mesh takes milliseconds.
-    if (cancel && cancel->load(std::memory_order_relaxed)) return;
-    const std::size_t n = std::min(run, first + count - start);
-    for (std::size_t r = 0; r < n; ++r) rays[r] = batch.ray(start + r);
-    const bool one_t_min = batch.t_min_stride == 0;
-    if (accelerator == Accelerator::exhaustive) {
-      for (std::size_t r = 0; r < n; ++r) hits[r] = first_hit(scene, rays[r], batch.min_t(start + r));
-    } else if (shared_origin && one_t_min) {
-      first_hits_bvh(scene, bvh, *shared_origin, std::span<const Ray>(rays.data(), n), batch.min_t(start), hits);
+// Up to sixteen rays of the batch, by index, each as first_hit finds it: through the
+// BVH, rays that share an origin and a t_min go as one bundle (neighbouring pixels are
+// the best bundles), others one ray at a time.
+class GroupTracer {
+ public:
+  static constexpr std::size_t group_size = 16;
+
+  GroupTracer(const Scene& scene, const SceneBvh& bvh, const RayBatch& batch,
+              const std::optional<BvhOrigin>& shared_origin, Accelerator accelerator, const HitArrays& out)
+      : scene_(scene), bvh_(bvh), batch_(batch), shared_origin_(shared_origin), accelerator_(accelerator), out_(out) {}
+
+  void trace(const std::size_t* indices, std::size_t n) {
+    for (std::size_t r = 0; r < n; ++r) rays_[r] = batch_.ray(indices[r]);
+    if (accelerator_ == Accelerator::exhaustive) {
+      for (std::size_t r = 0; r < n; ++r) hits_[r] = first_hit(scene_, rays_[r], batch_.min_t(indices[r]));
+    } else if (shared_origin_ && batch_.t_min_stride == 0) {
+      first_hits_bvh(scene_, bvh_, *shared_origin_, std::span<const Ray>(rays_.data(), n), batch_.min_t(0), hits_);
     } else {
       for (std::size_t r = 0; r < n; ++r) {
-        const double min_t = batch.min_t(start + r);
-        const auto found = intersect_scene_bvh(bvh, rays[r], min_t);
-        hits[r] = found ? std::optional<Hit>(complete_hit(scene, rays[r], *found)) : std::nullopt;
+        const auto found = intersect_scene_bvh(bvh_, rays_[r], batch_.min_t(indices[r]));
+        hits_[r] = found ? std::optional<Hit>(complete_hit(scene_, rays_[r], *found)) : std::nullopt;
       }
     }
-    for (std::size_t r = 0; r < n; ++r) store(scene, batch, start + r, rays[r], hits[r], out);
+    for (std::size_t r = 0; r < n; ++r) store(scene_, batch_, indices[r], rays_[r], hits_[r], out_);
   }
-}
+
+ private:
+  const Scene& scene_;
+  const SceneBvh& bvh_;
+  const RayBatch& batch_;
+  const std::optional<BvhOrigin>& shared_origin_;
+  Accelerator accelerator_;
+  const HitArrays& out_;
+  std::array<Ray, group_size> rays_;
+  std::array<std::optional<Hit>, group_size> hits_;
+};
+
+bool cancelled(const CancelFlag* cancel) { return cancel && cancel->load(std::memory_order_relaxed); }
 
 }  // namespace
 
@@ -114,11 +124,38 @@ void cast_rays(const Scene& scene, const SceneBvh& bvh, const RayBatch& batch, c
   std::optional<BvhOrigin> shared_origin;
   if (batch.origin_stride == 0 && batch.count > 0)
     shared_origin = make_bvh_origin(bvh, batch.ray(0).origin);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, batch.count, batch_grain),
-                    [&](const tbb::blocked_range<std::size_t>& range) {
-    cast_run(scene, bvh, batch, range.begin(), range.size(), shared_origin, accelerator, out, cancel);
-  });
-  if (cancel && cancel->load()) throw Cancelled();
+  // Cancel is checked per group: a group of the exhaustive loop over a big mesh takes
+  // milliseconds.
+  const std::size_t width = batch.image_width;
+  if (width > 0 && batch.count % width == 0) {
+    // An image's rays, row by row: traced in 4 x 4 pixel blocks, bands of four rows at a time.
+    const std::size_t height = batch.count / width, bands = (height + 3) / 4;
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, bands), [&](const tbb::blocked_range<std::size_t>& range) {
+      GroupTracer tracer(scene, bvh, batch, shared_origin, accelerator, out);
+      std::size_t indices[GroupTracer::group_size];
+      for (std::size_t band = range.begin(); band != range.end(); ++band)
+        for (std::size_t j0 = 0; j0 < width; j0 += 4) {
+          if (cancelled(cancel)) return;
+          std::size_t n = 0;
+          for (std::size_t i = 4 * band; i < std::min(4 * band + 4, height); ++i)
+            for (std::size_t j = j0; j < std::min(j0 + 4, width); ++j) indices[n++] = i * width + j;
+          tracer.trace(indices, n);
+        }
+    });
+  } else {
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, batch.count, batch_grain),
+                      [&](const tbb::blocked_range<std::size_t>& range) {
+      GroupTracer tracer(scene, bvh, batch, shared_origin, accelerator, out);
+      std::size_t indices[GroupTracer::group_size];
+      for (std::size_t first = range.begin(); first < range.end(); first += GroupTracer::group_size) {
+        if (cancelled(cancel)) return;
+        const std::size_t n = std::min(GroupTracer::group_size, range.end() - first);
+        for (std::size_t r = 0; r < n; ++r) indices[r] = first + r;
+        tracer.trace(indices, n);
+      }
+    });
+  }
+  if (cancelled(cancel)) throw Cancelled();
 }
 
 }  // namespace raycast

@@ -24,6 +24,10 @@ struct RayBatch {
   std::size_t t_min_stride = 0;        // 0 or 1
   const double* t_max = nullptr;
   std::size_t t_max_stride = 0;        // 0 or 1
+  // When the rays are an image's pixels row by row (count = rows x image_width), the
+  // fast path traces them in 4 x 4 pixel blocks, far more coherent than runs of a row;
+  // 0 when they are not. The answers are the same either way.
+  std::size_t image_width = 0;
 
   // Ray k, its origin and direction bit for bit as stored.
   Ray ray(std::size_t k) const {

@@ -262,7 +262,9 @@ class Scene:
             ValueError: wrong shapes or dtypes, NaN or Inf in the rays, a zero direction, t_min > t_max.
         """
         shape, o, d, low, high = _ray_arguments(origins, directions, t_min, t_max)
-        t, obj, prim, uv, normal = self._core.cast_rays(o, d, low, high, _threads(threads), accelerator)
+        # Rays shaped (..., H, W, 3) are taken for an image's pixels: traced in 4 x 4 blocks.
+        image_width = shape[-1] if len(shape) >= 2 else 0
+        t, obj, prim, uv, normal = self._core.cast_rays(o, d, low, high, _threads(threads), accelerator, image_width)
         return Hits(t.reshape(shape), obj.reshape(shape), prim.reshape(shape),
                     uv.reshape(shape + (2,)), normal.reshape(shape + (3,)))
 

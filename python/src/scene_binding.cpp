@@ -190,9 +190,10 @@ void bind_scene(nb::module_& m) {
            "The scene's camera (a raycast.Camera).")
       .def("cast_rays",
            [](SceneHandle& h, const RowsView& origins, const RowsView& directions, const ValuesView& t_min,
-              const ValuesView& t_max, int threads, const std::string& accelerator) {
+              const ValuesView& t_max, int threads, const std::string& accelerator, std::size_t image_width) {
              const raycast::Accelerator search = accelerator_of(accelerator);
-             const raycast::RayBatch batch = batch_of(origins, directions, t_min, t_max);
+             raycast::RayBatch batch = batch_of(origins, directions, t_min, t_max);
+             batch.image_width = image_width;
              const std::size_t n = batch.count;
              auto [t, t_array] = empty_array<double>({n});
              auto [object, object_array] = empty_array<std::int32_t>({n});
@@ -210,6 +211,7 @@ void bind_scene(nb::module_& m) {
              return nb::make_tuple(t_array, object_array, primitive_array, uv_array, normal_array);
            },
            "origins"_a, "directions"_a, "t_min"_a, "t_max"_a, "threads"_a = 0, "accelerator"_a = "bvh",
+           "image_width"_a = 0,
            "First hits of (n, 3) rays: (t, object, primitive, uv, normal) arrays (see raycast.Scene.cast_rays).")
       .def("occluded",
            [](SceneHandle& h, const RowsView& origins, const RowsView& directions, const ValuesView& t_min,
