@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "raycast/error.h"
+#include "raycast/orbit.h"
 #include "raycast/scene_io.h"
 
 namespace raycast::viewer {
@@ -66,6 +67,7 @@ std::shared_ptr<const LoadedScene> SceneWatch::load(std::uint64_t version) const
   loaded->scene = load_scene(path_, limits_);
   loaded->text = read_text(path_);
   loaded->bvh = build_scene_bvh(loaded->scene);
+  loaded->pivot = default_orbit_centre(loaded->scene, loaded->scene.camera);
   loaded->version = version;
   return loaded;
 }

@@ -21,6 +21,7 @@ struct LoadedScene {
   Scene scene;
   SceneBvh bvh;
   std::string text;              // the scene file as it was read
+  Eigen::Vector3d pivot;         // the point the page orbits about: the command's --orbit centre
   std::uint64_t version = 0;     // 1 for the first load, +1 for each successful reload
 };
 

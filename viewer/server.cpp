@@ -121,6 +121,7 @@ void Server::serve_status(httplib::Response& response) const {
       {"objects", status.scene->scene.objects.size()},
       {"triangles", count_triangles(status.scene->scene)},
       {"camera", text.is_object() && text.contains("camera") ? text["camera"] : nlohmann::json()},
+      {"pivot", {status.scene->pivot.x(), status.scene->pivot.y(), status.scene->pivot.z()}},
       {"width", params_.width},
       {"height", params_.height},
       {"max_pixels", params_.max_pixels},

@@ -14,7 +14,7 @@
 namespace raycast::viewer {
 
 // Serves the page (built into the binary) and the endpoints
-//   GET /api/status  the scene's version, camera and last reload error (JSON)
+//   GET /api/status  the scene's version, camera, orbit pivot and last reload error (JSON)
 //   GET /api/scene   the scene file's text as last loaded (for "save with this camera")
 //   GET /api/frame   one pass through a camera: raw 8-bit pixels, the size in headers
 //   GET /api/probe   the exact first hit of one pixel's viewing ray (JSON)

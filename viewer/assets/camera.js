@@ -24,11 +24,6 @@ export function frame(camera) {
   return { u: cross(v, w), v, w };
 }
 
-// The point the camera orbits: along look, at the given distance from the eye.
-export function pivot_at(camera, distance) {
-  return add(camera.eye, scale(normalize(camera.look), distance));
-}
-
 // The camera turned about the pivot: yaw about the camera's up vector, pitch about its
 // right vector. A pitch that would bring look within 2 degrees of up is not taken, so
 // that up never becomes parallel to look.

@@ -1,5 +1,5 @@
 // The viewer page: sends camera changes, shows the frames the server ray casts, probes pixels.
-import { dolly, norm, orbit, pan, pivot_at, sub } from "/camera.js";
+import { dolly, orbit, pan } from "/camera.js";
 
 const resolutions = [[320, 180], [640, 360], [960, 540], [1280, 720], [1600, 900], [1920, 1080]];
 const preview_allowed = new URLSearchParams(location.search).get("preview") !== "0";
@@ -18,6 +18,7 @@ const state = {
   size: [640, 360],
   camera: null,        // as the scene file writes it
   file_camera: null,   // the scene file's own camera, for reset
+  file_pivot: null,    // the point orbits turn about: the server's default_orbit_centre
   pivot: null,
   version: 0,
   attempts: -1,
@@ -137,18 +138,11 @@ function show_camera() {
   element("camera-json").textContent = JSON.stringify({ camera: state.camera }, null, 2);
 }
 
-async function place_pivot() {
-  // The pivot is where the centre pixel's ray hits, else a point in front of the eye.
-  const [width, height] = state.size;
-  const hit = await probe(height >> 1, width >> 1);
-  const distance = hit && hit.hit ? norm(sub(hit.point, state.camera.eye)) : 5 * state.camera.focal_length;
-  state.pivot = pivot_at(state.camera, distance);
-}
-
 function reset_camera() {
   state.camera = structuredClone(state.file_camera);
+  state.pivot = state.file_pivot;
   show_camera();
-  place_pivot().then(() => request_frame());
+  request_frame();
 }
 
 async function probe(row, col) {
@@ -205,7 +199,7 @@ function set_pass(pass) {
 function set_size(width, height) {
   state.size = [width, height];
   element("resolution").value = width + "x" + height;
-  place_pivot().then(() => request_frame());
+  request_frame();
 }
 
 async function save_scene() {
@@ -245,6 +239,7 @@ function apply_status(status) {
   // A camera edited in the file takes over; otherwise the page keeps the camera it has.
   const file_camera_changed = JSON.stringify(status.camera) !== JSON.stringify(state.file_camera);
   state.file_camera = status.camera;
+  state.file_pivot = status.pivot;
   if (first) {
     const size = [status.width, status.height];
     fill_resolutions(size);

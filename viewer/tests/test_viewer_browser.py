@@ -8,9 +8,10 @@ import json
 
 import pytest
 
-import reference
-from browser import as_rgb, canvas_rgb, launch, wait_for_full_frame
-from conftest import camera_query, copy_course_scene, course_scene, default_scene, render_error, render_ppm
+import viewer_reference as reference
+from viewer_browser import as_rgb, canvas_rgb, launch, wait_for_full_frame
+from viewer_support import (camera_query, copy_course_scene, course_scene, default_scene, render_error, render_ppm,
+                            start_viewer)
 
 playwright_api = pytest.importorskip("playwright.sync_api", reason="Playwright is not installed in this Python")
 

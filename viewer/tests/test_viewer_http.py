@@ -10,9 +10,9 @@ import time
 
 import pytest
 
-import reference
-from conftest import (camera_query, copy_course_scene, course_scene, default_scene, raycast_cli, render_error,
-                      render_ppm, wait_for)
+import viewer_reference as reference
+from viewer_support import (camera_query, copy_course_scene, course_scene, default_scene, raycast_cli, render_error,
+                            render_ppm, start_viewer, wait_for)
 
 
 def frame_path(camera, width, height, pass_name="id", client="test", seq=1):

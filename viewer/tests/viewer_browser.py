@@ -43,7 +43,7 @@ def wait_for_full_frame(page, after=0, version=None, timeout=20000):
     page.wait_for_function(
         """([after, version]) => {
             const s = window.raycastViewer;
-            return s.full_frames > after && s.last_frame && !s.last_frame.preview && !s.in_flight &&
+            return s !== undefined && s.full_frames > after && s.last_frame && !s.last_frame.preview && !s.in_flight &&
                    !s.wanted && !s.moving && (version === null || s.last_frame.version === version);
         }""", arg=[after, version], timeout=timeout)
     return page.evaluate("() => window.raycastViewer")

@@ -1,4 +1,4 @@
-"""Shared helpers of the viewer's tests: the raycast binary, the course scenes, a running
+"""Helpers of the viewer's tests and benchmark: the raycast binary, the course scenes, a running
 `raycast view`, plain HTTP on 127.0.0.1 and PPM images from `raycast render`."""
 
 import http.client
