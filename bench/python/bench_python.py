@@ -164,7 +164,9 @@ def measure_raycast_extras(args, mesh="330k"):
     fresh one), on the 330k-triangle mesh."""
     print(f"bench-python: raycast overhead and memory ({mesh})", file=sys.stderr, flush=True)
     arrays = data.load(mesh, args.cache, args.shared)
-    overhead = raycast_extras.python_overhead(arrays["vertices"], arrays["faces"], args.overhead_rays, args.overhead_rounds)
+    overhead = raycast_extras.python_overhead(arrays["vertices"], arrays["faces"],
+                                              raycast_extras.overhead_rays(arrays, args.overhead_rays),
+                                              args.overhead_rounds)
     command = [sys.executable, os.path.abspath(__file__), "--raycast-memory-worker", mesh, "--memory-rays",
                str(args.memory_rays), "--cache", args.cache, "--shared", args.shared]
     done = subprocess.run(command, capture_output=True, text=True, check=False)

@@ -1,5 +1,6 @@
 """Peak resident memory of this process, from Linux's /proc (VmHWM), and a reset of it."""
 
+import ctypes
 import gc
 
 
@@ -22,7 +23,10 @@ def peak_bytes():
 
 
 def reset_peak():
-    """Sets the peak to the present resident memory (writing 5 to clear_refs)."""
+    """Hands freed heap memory back to the system (glibc's malloc_trim), so that later
+    allocations cannot hide in pages already counted, then sets the peak to the present
+    resident memory (writing 5 to clear_refs)."""
     gc.collect()
+    ctypes.CDLL("libc.so.6").malloc_trim(0)
     with open("/proc/self/clear_refs", "w") as clear:
         clear.write("5")

@@ -62,14 +62,16 @@ def markdown(results):
 
 
 def _raycast_extras(extras):
-    overhead, peak = extras["overhead"], extras["memory"]
-    medians = overhead["medians_s"]
-    lines = [f"### raycast alone ({extras['mesh']} mesh, random rays)", "",
-             f"- Python-side overhead, {overhead['rays']} rays: whole cast_rays {medians['whole call'] * 1e3:.1f} ms, "
-             f"the extension call alone {medians['extension call'] * 1e3:.1f} ms: "
-             f"{overhead['python_layer_share'] * 100:.1f}% more; the whole call on an empty scene "
-             f"{medians['whole call, empty scene'] * 1e3:.1f} ms "
-             f"({overhead['empty_scene_share'] * 100:.1f}% of the mesh call, an upper bound on the binding's share)."]
+    peak = extras["memory"]
+    lines = [f"### raycast alone ({extras['mesh']} mesh)", ""]
+    for kind, o in extras["overhead"].items():
+        medians = o["medians_s"]
+        lines.append(
+            f"- Python-side overhead, {o['rays']} {kind} rays: whole cast_rays {medians['whole call'] * 1e3:.1f} ms, "
+            f"the extension call alone {medians['extension call'] * 1e3:.1f} ms; paired difference "
+            f"{o['paired_gap_s'] * 1e3:.2f} ms = {o['python_layer_share'] * 100:.2f}% of the extension call. "
+            f"The whole call on an empty scene: {medians['whole call, empty scene'] * 1e3:.1f} ms = "
+            f"{o['empty_scene_share'] * 100:.1f}% of the mesh call (an upper bound on all but the traversal).")
     if "error" in peak:
         lines.append(f"- Peak memory of {peak.get('rays', 'the')} rays: failed ({peak['error']})")
     else:
