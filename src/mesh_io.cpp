@@ -3,7 +3,10 @@
 #include <cerrno>
 #include <cstring>
 #include <fstream>
-#include <sstream>
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include "mesh_checks.h"
 #include "raycast/error.h"
@@ -46,20 +49,51 @@ void check_file_is_readable(const std::filesystem::path& path) {
     throw InputError(path.string(), "", "is not a regular file");
 }
 
-std::string read_file(const std::filesystem::path& path, const LoadLimits& limits) {
+}  // namespace
+
+detail::MeshFile::MeshFile(const std::filesystem::path& path, const LoadLimits& limits) : name_(path.string()) {
   check_file_is_readable(path);
-  std::error_code error;
-  const auto size = std::filesystem::file_size(path, error);
-  if (!error && size > static_cast<std::uintmax_t>(limits.max_mesh_bytes))
-    throw InputError(path.string(), "", std::to_string(size) + " bytes exceed the limit of " +
-                                            std::to_string(limits.max_mesh_bytes) +
-                                            " bytes per mesh file (raise it with --max-mesh-bytes)");
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError(path.string(), "", "cannot be read (" + std::string(std::strerror(errno)) + ")");
-  std::ostringstream bytes;
-  bytes << in.rdbuf();
-  if (in.bad()) throw InputError(path.string(), "", "read failed");
-  return bytes.str();
+  descriptor_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);  // never blocks on a FIFO put in its place
+  if (descriptor_ < 0) throw InputError(name_, "", "cannot be read (" + std::string(std::strerror(errno)) + ")");
+  // The size and kind of the file just opened, not of whatever the path named a moment ago.
+  struct stat status {};
+  if (::fstat(descriptor_, &status) != 0 || !S_ISREG(status.st_mode)) {
+    ::close(descriptor_);
+    throw InputError(name_, "", "is not a regular file");
+  }
+  size_ = static_cast<std::uint64_t>(status.st_size);
+  if (size_ > static_cast<std::uint64_t>(limits.max_mesh_bytes)) {
+    ::close(descriptor_);
+    throw InputError(name_, "", std::to_string(size_) + " bytes exceed the limit of " +
+                                    std::to_string(limits.max_mesh_bytes) +
+                                    " bytes per mesh file (raise it with --max-mesh-bytes)");
+  }
+}
+
+detail::MeshFile::~MeshFile() { ::close(descriptor_); }
+
+void detail::MeshFile::read_at(std::uint64_t offset, std::size_t count, char* buffer) const {
+  while (count > 0) {
+    const ssize_t got = ::pread(descriptor_, buffer, count, static_cast<off_t>(offset));
+    if (got < 0 && errno == EINTR) continue;
+    if (got < 0) throw InputError(name_, "", "read failed (" + std::string(std::strerror(errno)) + ")");
+    if (got == 0)
+      throw InputError(name_, "", "read failed: the file ended at byte " + std::to_string(offset) + " of " +
+                                      std::to_string(size_) + " (it changed while being read)");
+    buffer += got, offset += static_cast<std::uint64_t>(got), count -= static_cast<std::size_t>(got);
+  }
+}
+
+std::string detail::MeshFile::read_all() const {
+  std::string bytes(size_, '\0');
+  read_at(0, bytes.size(), bytes.data());
+  return bytes;
+}
+
+namespace {
+
+std::string read_file(const std::filesystem::path& path, const LoadLimits& limits) {
+  return detail::MeshFile(path, limits).read_all();
 }
 
 std::string lower_extension(const std::filesystem::path& path) {
@@ -69,10 +103,6 @@ std::string lower_extension(const std::filesystem::path& path) {
 }
 
 }  // namespace
-
-Mesh load_stl(const std::filesystem::path& path, const LoadLimits& limits) {
-  return parse_stl(read_file(path, limits), path.string(), limits);
-}
 
 Mesh load_mesh(const std::filesystem::path& path, const LoadLimits& limits) {
   const std::string extension = lower_extension(path);

@@ -1,6 +1,14 @@
+#include <algorithm>
+#include <atomic>
 #include <charconv>
 #include <cmath>
 #include <cstring>
+#include <limits>
+#include <vector>
+
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
 
 #include "mesh_checks.h"
 #include "raycast/error.h"
@@ -16,31 +24,69 @@ namespace {
 constexpr std::size_t stl_header_bytes = 84;    // 80-byte header + uint32 triangle count
 constexpr std::size_t stl_triangle_bytes = 50;  // normal, 3 corners (float32), uint16
 
-float read_float32(const char* bytes) {
-  float value;
-  std::memcpy(&value, bytes, sizeof value);  // STL is little-endian, as is x86-64
-  return value;
+// Triangles per unit of parallel work: a megabyte of records, read and converted while
+// it is still in the cache.
+constexpr std::size_t records_per_chunk = 20'000;
+
+constexpr std::size_t no_bad_triangle = std::numeric_limits<std::size_t>::max();
+
+// A float's magnitude is at most FLT_MAX, far below max_coordinate: a float corner is
+// valid (is_valid_vertex) exactly when it is finite.
+static_assert(std::numeric_limits<float>::max() < max_coordinate);
+
+// Fills triangles first .. first + count - 1 of mesh (sized for every triangle) from
+// their records: each corner its own vertex, 3k + corner, as the file lists it.
+// Returns the first triangle with a corner that is not finite, or no_bad_triangle.
+std::size_t convert_records(const char* records, std::size_t first, std::size_t count, Mesh& mesh) {
+  Eigen::Vector3d* vertices = mesh.vertices.data() + 3 * first;
+  std::array<std::int32_t, 3>* triangles = mesh.triangles.data() + first;
+  for (std::size_t k = 0; k < count; ++k) {
+    float corners[9];  // STL is little-endian, as is x86-64
+    std::memcpy(corners, records + k * stl_triangle_bytes + 12, sizeof corners);
+    bool finite = true;
+    for (const float coordinate : corners) finite &= std::isfinite(coordinate);
+    if (!finite) return first + k;
+    for (int corner = 0; corner < 3; ++corner)
+      vertices[3 * k + corner] = Eigen::Vector3d(corners[3 * corner], corners[3 * corner + 1], corners[3 * corner + 2]);
+    const auto vertex = static_cast<std::int32_t>(3 * (first + k));
+    triangles[k] = {vertex, vertex + 1, vertex + 2};
+  }
+  return no_bad_triangle;
+}
+
+// Converts count records in chunks on every core; records_of(first, n, buffer) yields
+// a pointer to records first .. first + n - 1 (reading them into buffer if it must).
+// The error names the first bad triangle of the file, whatever the threads' order.
+template <typename RecordsOf>
+Mesh convert_binary_stl(std::size_t count, const std::string& file, const RecordsOf& records_of) {
+  Mesh mesh;
+  mesh.vertices.resize(3 * count);  // Eigen leaves them uninitialised: each page is first touched by its writer
+  mesh.triangles.resize(count);
+  std::atomic<std::size_t> first_bad{no_bad_triangle};
+  tbb::enumerable_thread_specific<std::vector<char>> buffers;
+  const std::size_t chunks = (count + records_per_chunk - 1) / records_per_chunk;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, chunks, 1), [&](const tbb::blocked_range<std::size_t>& range) {
+    std::vector<char>& buffer = buffers.local();
+    for (std::size_t chunk = range.begin(); chunk != range.end(); ++chunk) {
+      const std::size_t first = chunk * records_per_chunk;
+      if (first > first_bad.load(std::memory_order_relaxed)) return;  // an earlier triangle is already bad
+      const std::size_t n = std::min(records_per_chunk, count - first);
+      const std::size_t bad = convert_records(records_of(first, n, buffer), first, n, mesh);
+      std::size_t seen = first_bad.load(std::memory_order_relaxed);
+      while (bad < seen && !first_bad.compare_exchange_weak(seen, bad, std::memory_order_relaxed)) {
+      }
+    }
+  });
+  if (first_bad != no_bad_triangle)
+    throw InputError(file, "triangle " + std::to_string(first_bad.load()),
+                     "corner coordinates must be finite and at most 1e60 in magnitude");
+  return mesh;
 }
 
 Mesh parse_binary_stl(std::string_view bytes, std::size_t count, const std::string& file) {
-  Mesh mesh;
-  mesh.vertices.reserve(3 * count);
-  mesh.triangles.reserve(count);
-  for (std::size_t k = 0; k < count; ++k) {
-    const char* record = bytes.data() + stl_header_bytes + k * stl_triangle_bytes;
-    std::array<std::int32_t, 3> corner_ids{};
-    for (int corner = 0; corner < 3; ++corner) {
-      Eigen::Vector3d vertex;
-      for (int axis = 0; axis < 3; ++axis)
-        vertex[axis] = read_float32(record + 12 + 12 * corner + 4 * axis);
-      if (!is_valid_vertex(vertex))
-        throw InputError(file, "triangle " + std::to_string(k), "corner coordinates must be finite and at most 1e60 in magnitude");
-      corner_ids[corner] = static_cast<std::int32_t>(mesh.vertices.size());
-      mesh.vertices.push_back(vertex);
-    }
-    mesh.triangles.push_back(corner_ids);
-  }
-  return mesh;
+  return convert_binary_stl(count, file, [&](std::size_t first, std::size_t, std::vector<char>&) {
+    return bytes.data() + stl_header_bytes + first * stl_triangle_bytes;
+  });
 }
 
 // Reads whitespace-separated tokens of an ASCII STL, tracking the line for errors.
@@ -141,6 +187,25 @@ Mesh parse_ascii_stl(std::string_view text, const std::string& file, long long m
   return mesh;
 }
 
+// The triangle count in a binary STL header.
+std::uint32_t header_count(const char* header) {
+  std::uint32_t count = 0;
+  std::memcpy(&count, header + 80, sizeof count);
+  return count;
+}
+
+// Binary STL is recognised by its size: 84 + 50 n bytes for the n in its header.
+bool is_binary_size(std::uint32_t count, std::uint64_t size) {
+  return stl_header_bytes + std::uint64_t{count} * stl_triangle_bytes == size;
+}
+
+InputError size_mismatch(const std::string& file, std::uint32_t count, std::uint64_t size) {
+  const std::uint64_t expected = stl_header_bytes + std::uint64_t{count} * stl_triangle_bytes;
+  return InputError(file, "", "binary STL header says " + std::to_string(count) + " triangles (" +
+                                  std::to_string(expected) + " bytes) but the file has " + std::to_string(size) +
+                                  " bytes: truncated or not an STL file");
+}
+
 bool starts_with_solid(std::string_view bytes) {
   const std::size_t start = bytes.find_first_not_of(" \t\r\n");
   return start != std::string_view::npos && bytes.substr(start, 5) == "solid";
@@ -150,23 +215,38 @@ bool starts_with_solid(std::string_view bytes) {
 
 Mesh parse_stl(std::string_view bytes, const std::string& file, const LoadLimits& limits) {
   if (bytes.size() >= stl_header_bytes) {
-    std::uint32_t count = 0;
-    std::memcpy(&count, bytes.data() + 80, sizeof count);
-    const std::uint64_t expected = stl_header_bytes + std::uint64_t{count} * stl_triangle_bytes;
-    if (expected == bytes.size()) {
+    const std::uint32_t count = header_count(bytes.data());
+    if (is_binary_size(count, bytes.size())) {
       check_triangle_limit(count, limits.max_triangles, file);
       return parse_binary_stl(bytes, count, file);
     }
-    if (!starts_with_solid(bytes))
-      throw InputError(file, "", "binary STL header says " + std::to_string(count) +
-                                     " triangles (" + std::to_string(expected) +
-                                     " bytes) but the file has " + std::to_string(bytes.size()) +
-                                     " bytes: truncated or not an STL file");
+    if (!starts_with_solid(bytes)) throw size_mismatch(file, count, bytes.size());
   } else if (!starts_with_solid(bytes)) {
     throw InputError(file, "", "not an STL file: " + std::to_string(bytes.size()) +
                                    " bytes is too short for a binary STL and it does not start with \"solid\"");
   }
   return parse_ascii_stl(bytes, file, limits.max_triangles);
+}
+
+// A binary STL is read straight from the file into the mesh, a chunk of records per
+// task, without a copy of the whole file; anything else is read whole and parsed as
+// parse_stl parses it (the same detection, checks and errors).
+Mesh load_stl(const std::filesystem::path& path, const LoadLimits& limits) {
+  const detail::MeshFile file(path, limits);
+  if (file.size() >= stl_header_bytes) {
+    char header[stl_header_bytes];
+    file.read_at(0, sizeof header, header);
+    const std::uint32_t count = header_count(header);
+    if (is_binary_size(count, file.size())) {
+      check_triangle_limit(count, limits.max_triangles, file.name());
+      return convert_binary_stl(count, file.name(), [&](std::size_t first, std::size_t n, std::vector<char>& buffer) {
+        buffer.resize(n * stl_triangle_bytes);
+        file.read_at(stl_header_bytes + first * stl_triangle_bytes, buffer.size(), buffer.data());
+        return static_cast<const char*>(buffer.data());
+      });
+    }
+  }
+  return parse_stl(file.read_all(), file.name(), limits);
 }
 
 }  // namespace raycast

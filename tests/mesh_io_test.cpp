@@ -1,5 +1,10 @@
 // Mesh loading: STL binary and ASCII, OBJ, PLY.
 
+#include <cstring>
+#include <fstream>
+#include <iterator>
+#include <limits>
+
 #include <gtest/gtest.h>
 
 #include "raycast/error.h"
@@ -87,6 +92,73 @@ TEST(Stl, NonFiniteCoordinatesAreRefused) {
   bytes.append(2, '\0');
   EXPECT_THROW(parse_stl(bytes, "x.stl"), InputError);
   EXPECT_THROW(parse_stl("solid x\nfacet normal 0 0 1\nouter loop\nvertex nan 0 0\n", "x.stl"), InputError);
+}
+
+// The bytes of a binary STL file.
+std::string file_bytes(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+// Corner c of triangle k of binary STL bytes, read straight from its record.
+Vector3d record_corner(const std::string& bytes, std::size_t k, int c) {
+  float xyz[3];
+  std::memcpy(xyz, bytes.data() + 84 + 50 * k + 12 + 12 * c, sizeof xyz);
+  return Vector3d(xyz[0], xyz[1], xyz[2]);
+}
+
+// Big enough for several of the reader's chunks (and threads), with a partial last chunk.
+constexpr int many_triangles = 45'007;
+
+TEST(Stl, BinaryFileReadInChunksKeepsEveryCornerAndIndex) {
+  TemporaryFolder folder;
+  save_stl(make_random_soup(many_triangles, 7), folder.path() / "soup.stl");
+  const Mesh loaded = load_stl(folder.path() / "soup.stl");
+  const std::string bytes = file_bytes(folder.path() / "soup.stl");
+  ASSERT_EQ(loaded.triangles.size(), static_cast<std::size_t>(many_triangles));
+  ASSERT_EQ(loaded.vertices.size(), 3u * many_triangles);
+  for (std::size_t k = 0; k < loaded.triangles.size(); ++k)
+    for (int c = 0; c < 3; ++c) {
+      ASSERT_EQ(loaded.triangles[k][c], static_cast<std::int32_t>(3 * k + c));  // every corner its own vertex
+      ASSERT_EQ(loaded.vertices[3 * k + c], record_corner(bytes, k, c)) << "triangle " << k;
+    }
+  const Mesh parsed = parse_stl(bytes, "soup.stl");
+  EXPECT_EQ(parsed.vertices, loaded.vertices);
+  EXPECT_EQ(parsed.triangles, loaded.triangles);
+}
+
+TEST(Stl, FirstBadTriangleIsNamedWhicheverChunkFindsIt) {
+  TemporaryFolder folder;
+  save_stl(make_random_soup(many_triangles, 8), folder.path() / "soup.stl");
+  std::string bytes = file_bytes(folder.path() / "soup.stl");
+  const auto spoil = [&](std::size_t triangle, int coordinate, float value) {
+    std::memcpy(bytes.data() + 84 + 50 * triangle + 12 + 4 * coordinate, &value, sizeof value);
+  };
+  spoil(44'000, 8, std::numeric_limits<float>::quiet_NaN());  // in the last chunk
+  spoil(20'001, 0, std::numeric_limits<float>::infinity());   // in the second chunk
+  spoil(30'000, 4, -std::numeric_limits<float>::infinity());
+  std::ofstream(folder.path() / "bad.stl", std::ios::binary) << bytes;
+  for (const bool from_file : {true, false}) {
+    try {
+      if (from_file)
+        load_stl(folder.path() / "bad.stl");
+      else
+        parse_stl(bytes, "bad.stl");
+      FAIL() << "no error";
+    } catch (const InputError& error) {
+      EXPECT_EQ(error.field(), "triangle 20001") << error.what();
+      EXPECT_NE(error.problem().find("must be finite"), std::string::npos) << error.what();
+    }
+  }
+}
+
+TEST(Stl, BinaryFileWhoseHeaderSaysSolidLoadsAsBinary) {
+  TemporaryFolder folder;
+  save_stl(make_torus_knot(2, 3, 1, 0.2, 20, 6), folder.path() / "knot.stl");
+  std::string bytes = file_bytes(folder.path() / "knot.stl");
+  bytes.replace(0, 5, "solid");
+  std::ofstream(folder.path() / "solid.stl", std::ios::binary) << bytes;
+  EXPECT_EQ(load_stl(folder.path() / "solid.stl").vertices, load_stl(folder.path() / "knot.stl").vertices);
 }
 
 TEST(Stl, CourseBunnyLoads) {
