@@ -6,8 +6,10 @@ _PACKAGES = ("raycast", "open3d", "mitsuba", "drjit", "embreex", "trimesh", "num
 
 
 def versions():
-    """Installed versions of the packages compared (None when absent)."""
-    found = {}
+    """Installed versions of the packages compared (None when absent), and where the
+    raycast module was loaded from (an installed package or PYTHONPATH)."""
+    import raycast
+    found = {"raycast_module": raycast.__file__}
     for package in _PACKAGES:
         try:
             found[package] = importlib.metadata.version(package)
