@@ -5,8 +5,11 @@ add_executable(raycast_tests
   bvh_test.cpp
   camera_test.cpp
   cli_test.cpp
+  cli_float_test.cpp
   first_hit_test.cpp
+  gltf_test.cpp
   golden_test.cpp
+  hit_data_test.cpp
   mesh_io_test.cpp
   plane_test.cpp
   ply_test.cpp
@@ -20,7 +23,8 @@ add_executable(raycast_tests
   watertight_test.cpp
 )
 target_compile_options(raycast_tests PRIVATE ${RAYCAST_COMPILE_OPTIONS})
-target_link_libraries(raycast_tests PRIVATE raycast GTest::gtest_main PkgConfig::STB TBB::tbb nlohmann_json::nlohmann_json)
+target_link_libraries(raycast_tests PRIVATE raycast GTest::gtest_main PkgConfig::STB TBB::tbb nlohmann_json::nlohmann_json
+  tinyexr::tinyexr)
 target_compile_definitions(raycast_tests PRIVATE
   RAYCAST_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
   RAYCAST_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
