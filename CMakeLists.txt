@@ -76,6 +76,7 @@ add_library(raycast
   src/sphere.cpp
   src/stl_reader.cpp
   src/triangle.cpp
+  src/view_files.cpp
 )
 add_library(raycast::raycast ALIAS raycast)
 # The SIMD traversal kernel: only its own file is built for AVX2, and it is called

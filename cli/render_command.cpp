@@ -3,11 +3,9 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
-#include <iomanip>
 #include <iostream>
 #include <memory>
 #include <optional>
-#include <sstream>
 #include <string>
 #include <vector>
 
@@ -22,10 +20,9 @@
 #include "raycast/bvh.h"
 #include "raycast/error.h"
 #include "raycast/hit_data_io.h"
-#include "raycast/hit_maps.h"
-#include "raycast/image_io.h"
 #include "raycast/render.h"
 #include "raycast/scene_io.h"
+#include "raycast/view_files.h"
 
 namespace raycast::cli {
 
@@ -58,21 +55,6 @@ struct RenderParams {
 
 double milliseconds_since(Clock::time_point start) {
   return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
-}
-
-bool is_image_format(const std::string& format) { return format == "png" || format == "ppm"; }
-
-// The camera as the scene format writes it (look = -w, up = v: the frame itself).
-nlohmann::ordered_json camera_json(const Camera& camera) {
-  auto vector = [](const Eigen::Vector3d& v) { return nlohmann::json::array({v.x(), v.y(), v.z()}); };
-  return {{"type", "perspective"}, {"focal_length", camera.focal_length}, {"eye", vector(camera.eye)},
-          {"up", vector(camera.v)}, {"look", vector(-camera.w)}, {"width", camera.width}, {"height", camera.height}};
-}
-
-std::string view_folder_name(std::size_t view) {
-  std::ostringstream name;
-  name << std::setw(4) << std::setfill('0') << view;
-  return name.str();
 }
 
 void create_folder(const fs::path& folder) {
@@ -112,7 +94,7 @@ int run_render(const RenderParams& params) {
                            " pixels (raise it with --max-pixels)");
   check_names("--format", {params.format}, {"png", "ppm", "npy", "exr"});
   check_names("--accelerator", {params.accelerator}, {"bvh", "exhaustive"});
-  const bool images_wanted = is_image_format(params.format);
+  const bool images_wanted = params.format == "png" || params.format == "ppm";
   const std::vector<std::string> passes = params.passes.empty() ? (images_wanted ? image_passes : hit_pass_names()) : params.passes;
   check_names("--passes", passes, images_wanted ? image_passes : hit_pass_names());
   const int threads = params.threads.empty() ? tbb::this_task_arena::max_concurrency()
@@ -123,18 +105,9 @@ int run_render(const RenderParams& params) {
   limits.max_mesh_bytes = parse_positive_whole("--max-mesh-bytes", params.max_mesh_bytes);
   const CameraOverrides overrides = parse_camera_options(params.camera);
 
-  RenderOptions options;
-  options.width = width;
-  options.height = height;
-  options.passes = {false, false, false};
-  HitPasses hit_passes{false, false, false, false, false, false};
-  for (const std::string& pass : passes) {
-    if (pass == "id") options.passes.id = true;
-    if (pass == "depth") options.passes.depth = true;
-    if (pass == "normal") options.passes.normal = true;
-    select_hit_pass(hit_passes, pass);
-  }
-  options.accelerator = params.accelerator == "exhaustive" ? Accelerator::exhaustive : Accelerator::bvh;
+  // The files of a view are the library's (view_files.h), as the batch tool writes them.
+  const ViewSettings settings = make_view_settings(width, height, view_format(params.format), passes);
+  const bool use_bvh = params.accelerator == "bvh";
   tbb::global_control thread_limit(tbb::global_control::max_allowed_parallelism, threads);
 
   const fs::path scene_path = params.scene.empty() ? default_scene_path() : fs::path(params.scene);
@@ -150,7 +123,7 @@ int run_render(const RenderParams& params) {
   // The BVH is built once for every view and repeat.
   double build_ms = 0;
   std::optional<SceneBvh> bvh;
-  if (options.accelerator == Accelerator::bvh) {
+  if (use_bvh) {
     const auto build_start = Clock::now();
     bvh = build_scene_bvh(scene);
     build_ms = milliseconds_since(build_start);
@@ -160,12 +133,10 @@ int run_render(const RenderParams& params) {
   ProgressBar progress(mode, static_cast<std::uint64_t>(pixels) * views.size() * repeat);
   std::uint64_t rays_before = 0;  // rays of the views already rendered
   const RowsDone rows_done = [&](int rows) { progress.set_done(rays_before + static_cast<std::uint64_t>(rows) * width); };
-  options.rows_done = rows_done;
 
   AtomicFileGroup files;
   CreatedFolders view_folders;
   std::vector<double> render_times;
-  const std::string extension = "." + params.format;
   for (int round = 0; round < repeat; ++round) {
     const auto render_start = Clock::now();
     for (std::size_t k = 0; k < views.size(); ++k) {
@@ -173,27 +144,8 @@ int run_render(const RenderParams& params) {
       const bool keep = round == repeat - 1;
       const fs::path view_path = views.size() > 1 || overrides.orbit > 0 ? folder / view_folder_name(k) : folder;
       if (keep) view_folders.create(view_path);
-      if (images_wanted) {
-        Images images;
-        if (bvh) {
-          images = render(scene, *bvh, view, options);
-        } else {
-          scene.camera = view;
-          images = render(scene, options);
-        }
-        if (keep) {
-          const auto format = params.format == "ppm" ? ImageFormat::ppm : ImageFormat::png;
-          if (options.passes.id) files.add(view_path / ("id" + extension), encode_image(images.id, format));
-          if (options.passes.depth) files.add(view_path / ("depth" + extension), encode_image(images.depth, format));
-          if (options.passes.normal) files.add(view_path / ("normal" + extension), encode_image(images.normal, format));
-        }
-      } else {
-        const HitMaps maps = bvh ? cast_hit_maps(scene, *bvh, view, width, height, hit_passes, rows_done)
-                                 : cast_hit_maps(scene, view, width, height, hit_passes, rows_done);
-        if (keep)
-          add_hit_data_files(files, view_path, maps, hit_passes,
-                             params.format == "exr" ? HitDataFormat::exr : HitDataFormat::npy);
-      }
+      const ViewData data = compute_view(scene, bvh ? &*bvh : nullptr, view, settings, rows_done);
+      if (keep) add_view_files(files, view_path, data, settings);
       rays_before += static_cast<std::uint64_t>(pixels);
       progress.set_done(rays_before);
     }
@@ -202,10 +154,7 @@ int run_render(const RenderParams& params) {
   progress.finish();
 
   if (overrides.orbit > 0) {
-    nlohmann::ordered_json listing = {{"scene", scene_path.string()}, {"views", nlohmann::json::array()}};
-    for (std::size_t k = 0; k < views.size(); ++k)
-      listing["views"].push_back({{"folder", view_folder_name(k)}, {"camera", camera_json(views[k])}});
-    const std::string text = listing.dump(2) + "\n";
+    const std::string text = cameras_listing(scene_path.string(), views);
     files.add(folder / "cameras.json", std::vector<unsigned char>(text.begin(), text.end()));
   }
   files.commit();
