@@ -44,8 +44,11 @@ std::vector<fs::path> mesh_paths(const std::string& text, const fs::path& folder
 }  // namespace
 
 SceneWatch::SceneWatch(fs::path path, const LoadLimits& limits) : path_(std::move(path)), limits_(limits) {
+  // The files are stamped before they are read: an edit made during the load, or before the
+  // watching thread first runs, then shows as a change (at worst one reload too many).
+  std::vector<FileStamp> stamps = stamp_files();
   status_.scene = load(1);
-  thread_ = std::thread([this] { watch(); });
+  thread_ = std::thread([this, stamps = std::move(stamps)]() mutable { watch(std::move(stamps)); });
 }
 
 SceneWatch::~SceneWatch() {
@@ -91,8 +94,7 @@ std::vector<SceneWatch::FileStamp> SceneWatch::stamp_files() const {
   return stamps;
 }
 
-void SceneWatch::watch() {
-  std::vector<FileStamp> seen = stamp_files();
+void SceneWatch::watch(std::vector<FileStamp> seen) {
   std::unique_lock lock(mutex_);
   while (!stop_signal_.wait_for(lock, poll_interval, [this] { return stopping_; })) {
     lock.unlock();

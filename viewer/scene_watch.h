@@ -62,7 +62,7 @@ class SceneWatch {
 
   std::shared_ptr<const LoadedScene> load(std::uint64_t version) const;
   std::vector<FileStamp> stamp_files() const;
-  void watch();
+  void watch(std::vector<FileStamp> seen);
 
   std::filesystem::path path_;
   LoadLimits limits_;

@@ -53,25 +53,35 @@ def browser_fps(playwright, viewer, seconds, preview):
     """Frames drawn per second (all, and full-resolution) while the mouse orbits for `seconds`."""
     chromium = launch(playwright)
     page = chromium.new_page(viewport={"width": 1400, "height": 900})
-    page.goto(viewer.url + "/" + ("" if preview else "?preview=0"))
+    page.goto(viewer.url + "/" + ("" if preview else "#no-preview"))
     page.wait_for_function("() => window.raycastViewer !== undefined && window.raycastViewer.full_frames >= 1 && !window.raycastViewer.in_flight",
                            timeout=30000)
     box = page.locator("#view").bounding_box()
-    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
-    page.mouse.move(x, y)
+    page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
     page.mouse.down()
-    before = page.evaluate("() => [window.raycastViewer.frames, window.raycastViewer.full_frames]")
-    start = time.perf_counter()
-    step = 0
-    while time.perf_counter() - start < seconds:
-        step += 1
-        page.mouse.move(x + 200 * ((step % 200) / 200 - 0.5), y + 10 * (step % 7 - 3))
-        page.wait_for_timeout(8)
-    elapsed = time.perf_counter() - start
-    after = page.evaluate("() => [window.raycastViewer.frames, window.raycastViewer.full_frames]")
+    # The orbit is scripted inside the page, one pointer move per animation frame, so that
+    # the driver's round trips do not limit the rate; the page's own handlers take the moves.
+    frames, full_frames, moves, elapsed = page.evaluate("""async (seconds) => {
+        const canvas = document.getElementById("view");
+        const box = canvas.getBoundingClientRect();
+        const state = window.raycastViewer;
+        const before = [state.frames, state.full_frames];
+        const start = performance.now();
+        let moves = 0;
+        while (performance.now() - start < seconds * 1000) {
+            await new Promise(requestAnimationFrame);
+            moves += 1;
+            canvas.dispatchEvent(new PointerEvent("pointermove", {
+                bubbles: true, pointerId: 1, buttons: 1,
+                clientX: box.left + box.width / 2 + 150 * Math.sin(moves / 30),
+                clientY: box.top + box.height / 2 + 20 * Math.cos(moves / 45) }));
+        }
+        const elapsed = (performance.now() - start) / 1000;
+        return [state.frames - before[0], state.full_frames - before[1], moves, elapsed];
+    }""", seconds)
     page.mouse.up()
     chromium.close()
-    return (after[0] - before[0]) / elapsed, (after[1] - before[1]) / elapsed, step / elapsed
+    return frames / elapsed, full_frames / elapsed, moves / elapsed
 
 
 def main():
@@ -79,6 +89,7 @@ def main():
     parser.add_argument("--cli", help="the raycast binary (default: $RAYCAST_CLI or build/release/raycast)")
     parser.add_argument("--repeat", type=int, default=21, help="frames timed per size and pass (median)")
     parser.add_argument("--orbit-seconds", type=float, default=4.0, help="length of the scripted orbit")
+    parser.add_argument("--only", choices=["server", "browser"], help="run one half only")
     args = parser.parse_args()
     if args.cli:
         os.environ["RAYCAST_CLI"] = args.cli
@@ -89,41 +100,51 @@ def main():
     else:
         print(f"(course bunny not found at {bunny}: skipped)")
 
-    print(f"raycast view, {os.cpu_count()} cores, median of {args.repeat} frames after 2 warm-up frames")
+    results = {"server": [], "browser": []}
+    if args.only != "browser":
+        server_table(scenes, args.repeat, results)
+    if args.only != "server":
+        browser_table(scenes, args.orbit_seconds, results)
+    print(f"load average at end: {os.getloadavg()[0]:.1f}")
+    print()
+    print(json.dumps(results))
+
+
+def server_table(scenes, repeat, results):
+    print(f"raycast view, {os.cpu_count()} cores, median of {repeat} frames after 2 warm-up frames")
     print(f"load average at start: {os.getloadavg()[0]:.1f}")
     print("| scene | size | pass | viewer render ms | viewer request ms | raycast render ms (same frame) |")
     print("|---|---|---|---:|---:|---:|")
-    results = {"server": [], "browser": []}
     for name, scene in scenes:
         viewer = support.Viewer(scene)
         camera = json.loads(pathlib.Path(scene).read_text())["camera"]
         for width, height in [(640, 360), (1920, 1080)]:
             for pass_name in ("id", "depth", "normal"):
-                render_ms, request_ms = server_times(viewer, camera, width, height, pass_name, args.repeat)
-                command_ms = render_command_ms(scene, width, height, pass_name, args.repeat)
+                render_ms, request_ms = server_times(viewer, camera, width, height, pass_name, repeat)
+                command_ms = render_command_ms(scene, width, height, pass_name, repeat)
                 results["server"].append(dict(scene=name, width=width, height=height, pass_name=pass_name,
                                               render_ms=render_ms, request_ms=request_ms, command_ms=command_ms))
                 print(f"| {name} | {width}x{height} | {pass_name} | {render_ms:.1f} | {request_ms:.1f} | "
                       f"{command_ms:.1f} |")
         viewer.stop()
-
-    from playwright.sync_api import sync_playwright
     print()
-    print(f"headless Chromium, scripted orbit of {args.orbit_seconds:g} s at 640x360 (id pass)")
+
+
+def browser_table(scenes, orbit_seconds, results):
+    from playwright.sync_api import sync_playwright
+    print(f"load average at start: {os.getloadavg()[0]:.1f}")
+    print(f"headless Chromium, scripted orbit of {orbit_seconds:g} s at 640x360 (id pass)")
     print("| scene | while moving | frames/s drawn | full-resolution frames/s | mouse moves/s |")
     print("|---|---|---:|---:|---:|")
     with sync_playwright() as playwright:
         for name, scene in scenes:
             viewer = support.Viewer(scene)
             for preview in (False, True):
-                fps, full_fps, moves = browser_fps(playwright, viewer, args.orbit_seconds, preview)
+                fps, full_fps, moves = browser_fps(playwright, viewer, orbit_seconds, preview)
                 mode = "320x180 previews" if preview else "640x360 frames"
                 results["browser"].append(dict(scene=name, preview=preview, fps=fps, full_fps=full_fps))
                 print(f"| {name} | {mode} | {fps:.1f} | {full_fps:.1f} | {moves:.0f} |")
             viewer.stop()
-    print(f"load average at end: {os.getloadavg()[0]:.1f}")
-    print()
-    print(json.dumps(results))
 
 
 if __name__ == "__main__":

@@ -2,9 +2,11 @@
 import { dolly, orbit, pan } from "/camera.js";
 
 const resolutions = [[320, 180], [640, 360], [960, 540], [1280, 720], [1600, 900], [1920, 1080]];
-const preview_allowed = new URLSearchParams(location.search).get("preview") !== "0";
+const preview_allowed = location.hash !== "#no-preview";  // the fragment is never sent to the server
 const settle_ms = 150;        // no move for this long: the full-resolution frame
 const status_every_ms = 250;  // how often the page asks whether the scene file changed
+// Two frames in flight: the server renders the next while the last one travels and is drawn.
+const max_in_flight = 2;
 
 const canvas = document.getElementById("view");
 const context = canvas.getContext("2d");
@@ -23,8 +25,9 @@ const state = {
   version: 0,
   attempts: -1,
   error: "",
-  in_flight: false,
-  wanted: false,       // a newer camera waits for the frame in flight
+  in_flight: 0,        // frame requests sent and not yet answered
+  wanted: false,       // a newer camera waits for a frame to come back
+  drawn_seq: 0,        // the newest frame drawn; an older one arriving late is not drawn
   moving: false,
   settle_timer: 0,
   frames: 0,           // frames drawn
@@ -55,12 +58,12 @@ function show_error(text) {
   banner.hidden = text === "";
 }
 
-// Asks for a frame of the current camera. One frame is in flight at a time; cameras that come
-// meanwhile are folded into one request for the newest, sent when the frame arrives.
+// Asks for a frame of the current camera. At most max_in_flight frames are in flight; cameras
+// that come meanwhile are folded into one request for the newest, sent when a frame arrives.
 async function request_frame() {
   if (!state.camera) return;
-  if (state.in_flight) { state.wanted = true; return; }
-  state.in_flight = true;
+  if (state.in_flight >= max_in_flight) { state.wanted = true; return; }
+  state.in_flight += 1;
   state.wanted = false;
   const preview = state.moving && preview_allowed && state.size[0] >= 640;
   const [width, height] = preview ? [state.size[0] >> 1, state.size[1] >> 1] : state.size;
@@ -71,7 +74,8 @@ async function request_frame() {
   const sent = performance.now();
   try {
     const response = await fetch("/api/frame?" + params);
-    if (response.status === 200) {
+    if (response.status === 200 && seq > state.drawn_seq) {
+      state.drawn_seq = seq;
       const pixels = new Uint8Array(await response.arrayBuffer());
       draw(pixels, width, height, Number(response.headers.get("X-Raycast-Channels")));
       state.frames += 1;
@@ -83,13 +87,13 @@ async function request_frame() {
         round_trip_ms: performance.now() - sent,
       };
       count_frame();
-    } else if (response.status !== 204) {
+    } else if (response.status !== 200 && response.status !== 204) {
       show_error(await response.text());
     }
   } catch (failure) {
     show_error("raycast view: the server is not answering (" + failure.message + ")");
   } finally {
-    state.in_flight = false;
+    state.in_flight -= 1;
   }
   if (state.wanted || (!state.moving && state.last_frame && state.last_frame.preview)) request_frame();
 }

@@ -347,8 +347,9 @@ def test_while_one_frame_renders_only_the_newest_waiting_camera_is_rendered(star
         outcomes[seq] = viewer.get(frame_path(camera, width, height, "normal", client="burst", seq=seq),
                                    timeout=60)[0]
 
-    # A big frame keeps the renderer busy while seq 2..5 wait; seq 6 arrives last.
-    threads = [threading.Thread(target=ask, args=(1, 1920, 1080, 0))]
+    # The largest frame allowed (3840x2160) keeps the renderer busy while seq 2..5 wait;
+    # seq 6 arrives last.
+    threads = [threading.Thread(target=ask, args=(1, 3840, 2160, 0))]
     threads += [threading.Thread(target=ask, args=(seq, 64, 36, 0.02)) for seq in range(2, 6)]
     threads += [threading.Thread(target=ask, args=(6, 64, 36, 0.06))]
     for thread in threads:
