@@ -15,6 +15,7 @@
 #include <tbb/parallel_reduce.h>
 
 #include "bvh_build_parts.h"
+#include "bvh_leaf.h"
 
 namespace raycast {
 
@@ -32,6 +33,9 @@ SceneBvh build_scene_bvh(const Scene& scene) {
   SceneBvh bvh;
   std::vector<PrimitiveRef> refs = make_refs(scene, bvh);
   bvh.primitive_count = refs.size();
+  // Loose primitives take the same leaf test, which reads canonical corners; their
+  // normals come from the scene.
+  for (BvhPrimitive& p : bvh.loose) put_in_canonical_order(p);
 
   // The scene's extent sets the box padding that absorbs the exact tests'
   // rounding (see bvh_traverse.cpp for the error budget).
@@ -89,11 +93,13 @@ SceneBvh build_scene_bvh(const Scene& scene) {
   malloc_trim(0);
 #endif
 
-  // Fill the packets leaf by leaf, in parallel; unused lanes keep three equal
+  // Fill the packets leaf by leaf, in parallel, each triangle's corners in
+  // canonical order (done once here, not per ray); unused lanes keep three equal
   // (zero) corners, which no ray can hit.
   std::size_t packet_count = 0;
   for (const LeafRecord& leaf : leaves) packet_count += static_cast<std::size_t>(packet_cost(leaf.ref_count));
   bvh.packets.assign(packet_count, BvhPacket{});
+  bvh.corner_orders.assign(packet_count * bvh_packet_width, identity_corner_order);
   for (BvhPacket& packet : bvh.packets)
     for (int lane = 0; lane < bvh_packet_width; ++lane) packet.object[lane] = -1, packet.triangle[lane] = -1;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size(), 1024),
@@ -104,8 +110,11 @@ SceneBvh build_scene_bvh(const Scene& scene) {
                         for (int k = 0; k < leaf.ref_count; ++k) {
                           const PrimitiveId& id = ids[leaf.first_ref + k];
                           spheres = spheres || id.triangle == sphere_marker;
-                          set_lane(bvh.packets[leaf.first_packet + k / bvh_packet_width], k % bvh_packet_width,
-                                   primitive_at(scene, id.object, id.triangle));
+                          BvhPrimitive p = primitive_at(scene, id.object, id.triangle);
+                          const std::size_t lane = static_cast<std::size_t>(leaf.first_packet) * bvh_packet_width +
+                                                   static_cast<std::size_t>(k);
+                          bvh.corner_orders[lane] = put_in_canonical_order(p);
+                          set_lane(bvh.packets[lane / bvh_packet_width], static_cast<int>(lane % bvh_packet_width), p);
                         }
                         if (spheres) bvh.nodes[leaf.node].count[leaf.slot] |= leaf_has_spheres;
                       }
@@ -115,7 +124,7 @@ SceneBvh build_scene_bvh(const Scene& scene) {
 
 std::size_t bvh_memory_bytes(const SceneBvh& bvh) {
   return bvh.nodes.capacity() * sizeof(BvhNode) +
-         bvh.packets.capacity() * sizeof(BvhPacket) +
+         bvh.packets.capacity() * sizeof(BvhPacket) + bvh.corner_orders.capacity() +
          bvh.planes.capacity() * sizeof(BvhPlane) + bvh.loose.capacity() * sizeof(BvhPrimitive);
 }
 

@@ -2,11 +2,14 @@
 // The exact leaf tests of the fast path (private to the library).
 //
 // leaf_triangle_t is intersect_triangle (src/triangle.cpp) with the
-// per-ray part (axis choice and shear constants) hoisted out: every remaining
-// operation is the same double operation, on the same operands, in the same
-// order, and the build forbids FMA contraction, so the result is the same bits.
-// tests/bvh_test.cpp checks this on random and adversarial inputs.
+// per-ray part (axis choice and shear constants) hoisted out and the per-triangle
+// part (putting the corners in canonical order) done once, when the BVH is built:
+// every remaining operation is the same double operation, on the same operands,
+// in the same order, and the build forbids FMA contraction, so the result is the
+// same bits. tests/bvh_test.cpp checks this on random and adversarial inputs.
 
+#include <algorithm>
+#include <array>
 #include <bit>
 #include <cmath>
 #include <cstdint>
@@ -16,6 +19,7 @@
 
 #include "raycast/bvh.h"
 #include "raycast/sphere.h"
+#include "raycast/triangle.h"
 
 namespace raycast::detail {
 
@@ -85,8 +89,24 @@ inline TriangleRay make_triangle_ray(const Ray& ray) {
   return r;
 }
 
-// The watertight test of one triangle, as intersect_triangle, before the min_t
-// check: its t, or NaN where intersect_triangle rejects the triangle outright.
+// Reorders a triangle's corners into canonical_corner_order, the order the leaf
+// tests read them in, and returns that order as SceneBvh::corner_orders stores it
+// (spheres are left as they are).
+inline std::uint8_t put_in_canonical_order(BvhPrimitive& p) {
+  if (p.triangle == sphere_marker) return identity_corner_order;
+  const double* listed[3] = {p.a, p.b, p.c};
+  const auto point = [](const double* x) { return Eigen::Vector3d(x[0], x[1], x[2]); };
+  const std::array<int, 3> order = canonical_corner_order(point(listed[0]), point(listed[1]), point(listed[2]));
+  BvhPrimitive sorted = p;
+  double* corners[3] = {sorted.a, sorted.b, sorted.c};
+  for (int k = 0; k < 3; ++k) std::copy_n(listed[order[k]], 3, corners[k]);
+  p = sorted;
+  return static_cast<std::uint8_t>(order[0] | order[1] << 2 | order[2] << 4);
+}
+
+// The watertight test of one triangle whose corners are in canonical order, as
+// intersect_triangle, before the min_t check: its t, or NaN where
+// intersect_triangle rejects the triangle outright.
 // (NaN never passes t >= min_t, so the caller's check completes the reference test.)
 inline double leaf_triangle_t(const double a[3], const double b[3], const double c[3], const TriangleRay& r) {
   constexpr double miss = std::numeric_limits<double>::quiet_NaN();
@@ -114,14 +134,18 @@ inline double leaf_triangle_t(const double a[3], const double b[3], const double
   return ((negative & positive) | (determinant == 0)) ? miss : t;
 }
 
-// intersect_triangle's answer from the copy above: t when it is >= min_t.
-inline std::optional<double> intersect_leaf_triangle(const BvhPrimitive& p, const TriangleRay& r, double min_t) {
+// intersect_triangle's answer from the copy above, for a triangle with its corners
+// as listed (put into canonical order first, as the build does): t when it is >= min_t.
+inline std::optional<double> intersect_leaf_triangle(const BvhPrimitive& listed, const TriangleRay& r, double min_t) {
+  BvhPrimitive p = listed;
+  put_in_canonical_order(p);
   const double t = leaf_triangle_t(p.a, p.b, p.c, r);
   if (t >= min_t) return t;
   return std::nullopt;
 }
 
-// Any boxed primitive's exact test: its t >= min_t, or NaN. Spheres call intersect_sphere itself.
+// Any boxed primitive's exact test (triangle corners in canonical order): its t >= min_t,
+// or NaN. Spheres call intersect_sphere itself.
 inline double leaf_primitive_t(const BvhPrimitive& p, const Ray& ray, const TriangleRay& r, double min_t) {
   if (p.triangle == sphere_marker) {
     const auto t = intersect_sphere(Sphere{{p.a[0], p.a[1], p.a[2]}, p.b[0]}, ray, min_t);

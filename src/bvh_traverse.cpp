@@ -332,17 +332,21 @@ void trace_large_bundle(const SceneBvh& bvh, const BvhOrigin& origin, const Ray*
 }
 
 // A finished search's hit, normal included (see first_hits_bvh).
-std::optional<Hit> complete_search(const Scene& scene, const Ray& ray, const Search& search) {
+std::optional<Hit> complete_search(const Scene& scene, const SceneBvh& bvh, const Ray& ray, const Search& search) {
   if (!search.found) return std::nullopt;
   const PreliminaryHit found{search.best_t, search.best_object, search.best_triangle};
   if (search.best_packet == nullptr) return complete_hit(scene, ray, found);
-  // The same corners, in the same order, as the scene's triangle: the same normal bits.
+  // The scene's corners in the scene's (listed) order, put back from the packet's
+  // canonical order: the same normal bits as triangle_normal on the scene's triangle.
   const BvhPacket& packet = *search.best_packet;
   const int lane = search.best_lane;
-  const Eigen::Vector3d a(packet.a[0][lane], packet.a[1][lane], packet.a[2][lane]);
-  const Eigen::Vector3d b(packet.b[0][lane], packet.b[1][lane], packet.b[2][lane]);
-  const Eigen::Vector3d c(packet.c[0][lane], packet.c[1][lane], packet.c[2][lane]);
-  return Hit{found.object, found.triangle, found.t, triangle_normal(a, b, c)};
+  const unsigned order = bvh.corner_orders[static_cast<std::size_t>(&packet - bvh.packets.data()) * bvh_packet_width +
+                                           static_cast<std::size_t>(lane)];
+  Eigen::Vector3d listed[3];
+  listed[order & 3] = Eigen::Vector3d(packet.a[0][lane], packet.a[1][lane], packet.a[2][lane]);
+  listed[order >> 2 & 3] = Eigen::Vector3d(packet.b[0][lane], packet.b[1][lane], packet.b[2][lane]);
+  listed[order >> 4 & 3] = Eigen::Vector3d(packet.c[0][lane], packet.c[1][lane], packet.c[2][lane]);
+  return Hit{found.object, found.triangle, found.t, triangle_normal(listed[0], listed[1], listed[2])};
 }
 
 }  // namespace
@@ -364,11 +368,11 @@ void first_hits_bvh(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& or
   Search searches[16];
   for (; first + 16 <= rays.size(); first += 16) {
     trace_large_bundle(bvh, origin, rays.data() + first, min_t, searches);
-    for (int r = 0; r < 16; ++r) hits[first + r] = complete_search(scene, rays[first + r], searches[r]);
+    for (int r = 0; r < 16; ++r) hits[first + r] = complete_search(scene, bvh, rays[first + r], searches[r]);
   }
   for (; first + 4 <= rays.size(); first += 4) {
     trace_bundle(bvh, origin, {rays[first], rays[first + 1], rays[first + 2], rays[first + 3]}, min_t, searches);
-    for (int r = 0; r < 4; ++r) hits[first + r] = complete_search(scene, rays[first + r], searches[r]);
+    for (int r = 0; r < 4; ++r) hits[first + r] = complete_search(scene, bvh, rays[first + r], searches[r]);
   }
   for (; first < rays.size(); ++first) {
     const auto found = intersect_scene_bvh(bvh, rays[first], min_t);

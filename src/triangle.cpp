@@ -1,20 +1,43 @@
 #include "raycast/triangle.h"
 
 #include <Eigen/Geometry>
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <utility>
 
 namespace raycast {
 
+namespace {
+
+// A double's rank in IEEE 754 totalOrder as a signed integer: negative values have
+// their magnitude bits flipped, so that integer order is totalOrder.
+std::int64_t total_order_key(double x) {
+  const auto bits = std::bit_cast<std::int64_t>(x);
+  return bits ^ static_cast<std::int64_t>(static_cast<std::uint64_t>(bits >> 63) >> 1);
+}
+
+// Whether corner p comes before corner q: (x, y, z) lexicographically, by totalOrder.
+bool corner_precedes(const Eigen::Vector3d& p, const Eigen::Vector3d& q) {
+  for (int axis = 0; axis < 3; ++axis) {
+    const std::int64_t kp = total_order_key(p[axis]), kq = total_order_key(q[axis]);
+    if (kp != kq) return kp < kq;
+  }
+  return false;
+}
+
 // Watertight ray-triangle intersection: S. Woop, C. Benthin, I. Wald, "Watertight
-// Ray/Triangle Intersection", JCGT 2(1), 2013. The ray is sheared to run along +z;
-// the three edge functions U, V, W are then 2D cross products of the sheared corners.
-// An edge shared by two triangles gives the same edge function with opposite sign
-// in both (fl(x*y - z*w) = -fl(z*w - x*y); the build turns off FMA contraction so
-// this holds), so a ray through it is inside at least one of them: no cracks.
-std::optional<double> intersect_triangle(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
-                                         const Eigen::Vector3d& c, const Ray& ray,
-                                         double min_t) {
+// Ray/Triangle Intersection", JCGT 2(1), 2013, on corners p0, p1, p2 given in
+// canonical order. The ray is sheared to run along +z; the three edge functions
+// U, V, W are then 2D cross products of the sheared corners. An edge shared by two
+// triangles gives the same edge function up to sign in both (each edge function is
+// fl(x*y - z*w) of the edge's two sheared corners, and fl(x*y - z*w) = -fl(z*w - x*y)
+// because the build turns off FMA contraction), so a ray through it is inside at
+// least one of them: no cracks. Reading the corners in canonical order rather than
+// as listed reverses the winding of some triangles, which negates all three of
+// their edge functions together: the inside test (one common sign) is unchanged.
+std::optional<double> watertight_test(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                                      const Eigen::Vector3d& c, const Ray& ray, double min_t) {
   const Eigen::Vector3d& d = ray.direction;
 
   // Axis where the direction is largest becomes z; swapping x and y when it points
@@ -59,6 +82,31 @@ std::optional<double> intersect_triangle(const Eigen::Vector3d& a, const Eigen::
   const double t = t_scaled / determinant;
   if (t >= min_t) return t;
   return std::nullopt;
+}
+
+}  // namespace
+
+std::array<int, 3> canonical_corner_order(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                                          const Eigen::Vector3d& c) {
+  const Eigen::Vector3d* corners[3] = {&a, &b, &c};
+  std::array<int, 3> order{0, 1, 2};
+  // Three compare-exchanges; equal corners keep their listed order (their bits are the same).
+  const auto exchange = [&](int i, int j) {
+    if (corner_precedes(*corners[order[j]], *corners[order[i]])) std::swap(order[i], order[j]);
+  };
+  exchange(0, 1);
+  exchange(1, 2);
+  exchange(0, 1);
+  return order;
+}
+
+std::optional<double> intersect_triangle(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                                         const Eigen::Vector3d& c, const Ray& ray,
+                                         double min_t) {
+  // The same operations on the same operands whatever the listed order: the same t bits.
+  const Eigen::Vector3d* corners[3] = {&a, &b, &c};
+  const std::array<int, 3> order = canonical_corner_order(a, b, c);
+  return watertight_test(*corners[order[0]], *corners[order[1]], *corners[order[2]], ray, min_t);
 }
 
 Eigen::Vector3d triangle_normal(const Eigen::Vector3d& a, const Eigen::Vector3d& b,

@@ -49,12 +49,18 @@ inline constexpr int bvh_packet_width = 4;
 
 // Up to four primitives of one leaf, in structure-of-arrays layout so that one
 // 4-wide double SIMD test evaluates the exact triangle test on all of them.
+// A triangle's corners are stored in canonical_corner_order (triangle.h), the
+// order the exact test reads them in; SceneBvh::corner_orders gives the listed order back.
 // Unused lanes hold a triangle with three equal corners, which no ray hits.
 struct alignas(32) BvhPacket {
   double a[3][bvh_packet_width], b[3][bvh_packet_width], c[3][bvh_packet_width];  // [axis][lane]
   std::int32_t object[bvh_packet_width];    // -1 in unused lanes
   std::int32_t triangle[bvh_packet_width];  // as BvhPrimitive::triangle
 };
+
+// How a lane's corners were reordered: canonical corner k (packet a, b, c) is
+// listed corner (order >> 2 k) & 3. This value keeps the listed order (spheres, unused lanes).
+inline constexpr std::uint8_t identity_corner_order = 0 | 1 << 2 | 2 << 4;
 
 // BvhNode::count of a leaf: its packets, with this bit set when one of them holds a sphere.
 inline constexpr std::uint32_t leaf_has_spheres = 1u << 31;
@@ -69,9 +75,11 @@ struct BvhPlane {
 struct SceneBvh {
   std::vector<BvhNode> nodes;             // nodes[0] is the root; empty when nothing is bounded
   std::vector<BvhPacket> packets;         // the tree's primitives, in leaf order
+  std::vector<std::uint8_t> corner_orders;  // per lane (4 packet + lane): how its listed corners were reordered
   std::size_t primitive_count = 0;        // boxed primitives in the packets
   std::vector<BvhPlane> planes;           // unbounded primitives, tested for every ray
-  std::vector<BvhPrimitive> loose;        // bounded primitives tested for every ray (non-finite data)
+  std::vector<BvhPrimitive> loose;        // bounded primitives tested for every ray (non-finite data),
+                                          // corners in canonical order
   double extent = 0;            // largest |coordinate| of any boxed primitive
   double min_sphere_radius = 0; // smallest boxed sphere radius, 0 when there is none
   int max_depth = 0;            // levels of nodes, which bounds the traversal stack
