@@ -1,10 +1,14 @@
 #include "raycast/mesh_gen.h"
 
 #include <Eigen/Geometry>
+#include <array>
 #include <cmath>
+#include <map>
 #include <numbers>
 #include <random>
 #include <stdexcept>
+#include <utility>
+#include <vector>
 
 namespace raycast {
 
@@ -48,6 +52,43 @@ Mesh make_uv_sphere(const Vector3d& center, double radius, int rings, int segmen
                ring_vertex(ring + 1, segment + 1), ring_vertex(ring, segment + 1));
   for (int segment = 0; segment < segments; ++segment)
     mesh.triangles.push_back({south, ring_vertex(rings - 1, segment + 1), ring_vertex(rings - 1, segment)});
+  return mesh;
+}
+
+Mesh make_icosphere(const Vector3d& center, double radius, int subdivisions) {
+  if (subdivisions < 0 || subdivisions > 10) throw std::invalid_argument("make_icosphere: subdivisions must be in 0..10");
+  // The icosahedron: three golden rectangles, faces counter-clockwise seen from outside.
+  const double g = (1 + std::sqrt(5.0)) / 2;
+  std::vector<Vector3d> unit = {{-1, g, 0}, {1, g, 0}, {-1, -g, 0}, {1, -g, 0}, {0, -1, g}, {0, 1, g},
+                                {0, -1, -g}, {0, 1, -g}, {g, 0, -1}, {g, 0, 1}, {-g, 0, -1}, {-g, 0, 1}};
+  for (Vector3d& v : unit) v.normalize();
+  std::vector<std::array<std::int32_t, 3>> faces = {
+      {0, 11, 5}, {0, 5, 1},  {0, 1, 7},   {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
+      {11, 10, 2}, {10, 7, 6}, {7, 1, 8},  {3, 9, 4},  {3, 4, 2},   {3, 2, 6}, {3, 6, 8},
+      {3, 8, 9},  {4, 9, 5},  {2, 4, 11},  {6, 2, 10}, {8, 6, 7},   {9, 8, 1}};
+  for (int level = 0; level < subdivisions; ++level) {
+    // Each edge's midpoint is made once and shared by the two faces of the edge.
+    std::map<std::pair<std::int32_t, std::int32_t>, std::int32_t> midpoints;
+    const auto midpoint = [&](std::int32_t i, std::int32_t j) {
+      const auto [it, added] = midpoints.try_emplace(std::minmax(i, j), static_cast<std::int32_t>(unit.size()));
+      if (added) unit.push_back((unit[i] + unit[j]).normalized());
+      return it->second;
+    };
+    std::vector<std::array<std::int32_t, 3>> finer;
+    finer.reserve(4 * faces.size());
+    for (const auto& [a, b, c] : faces) {
+      const std::int32_t ab = midpoint(a, b), bc = midpoint(b, c), ca = midpoint(c, a);
+      finer.push_back({a, ab, ca});
+      finer.push_back({ab, b, bc});
+      finer.push_back({ca, bc, c});
+      finer.push_back({ab, bc, ca});
+    }
+    faces = std::move(finer);
+  }
+  Mesh mesh;
+  mesh.vertices.reserve(unit.size());
+  for (const Vector3d& v : unit) mesh.vertices.push_back(center + radius * v);
+  mesh.triangles = std::move(faces);
   return mesh;
 }
 

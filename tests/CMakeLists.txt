@@ -7,6 +7,8 @@ add_executable(raycast_tests
   camera_test.cpp
   cli_test.cpp
   cli_float_test.cpp
+  closed_shapes.cpp
+  crossings_test.cpp
   first_hit_test.cpp
   gltf_test.cpp
   golden_test.cpp
@@ -15,6 +17,7 @@ add_executable(raycast_tests
   plane_test.cpp
   ply_test.cpp
   property_test.cpp
+  ray_queries_test.cpp
   regression_test.cpp
   render_test.cpp
   scene_io_test.cpp

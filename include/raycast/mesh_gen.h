@@ -13,6 +13,11 @@ namespace raycast {
 // with outward winding and shared vertices.
 Mesh make_uv_sphere(const Eigen::Vector3d& center, double radius, int rings, int segments);
 
+// A closed sphere made by subdividing an icosahedron: each of the 20 faces is
+// split into 4^subdivisions triangles, the new vertices pushed out onto the sphere;
+// outward winding and shared vertices. Its faces are those of a convex polyhedron.
+Mesh make_icosphere(const Eigen::Vector3d& center, double radius, int subdivisions);
+
 // A closed tube of radius tube_radius around a (p, q) torus knot, with outward
 // winding: 2 * along * around triangles.
 Mesh make_torus_knot(int p, int q, double knot_radius, double tube_radius, int along,

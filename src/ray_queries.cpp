@@ -1,0 +1,128 @@
+// The batch queries: rays in chunks of batch_grain, handed to oneTBB's threads.
+// Each ray's result is written by the one task that traces it, and the lists are
+// joined in ray order, so nothing depends on how many threads share the work.
+
+#include "raycast/ray_queries.h"
+
+#include <algorithm>
+#include <limits>
+#include <stdexcept>
+#include <string>
+#include <variant>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/partitioner.h>
+
+#include "raycast/crossings.h"
+
+namespace raycast {
+
+namespace {
+
+constexpr double infinity = std::numeric_limits<double>::infinity();
+
+// Throws Cancelled when the flag is set.
+void check(const CancelFlag* cancel) {
+  if (cancel != nullptr && cancel->load(std::memory_order_relaxed)) throw Cancelled();
+}
+
+// Calls body(first, last) on chunks of at most batch_grain of the count items, in
+// parallel, checking the cancel flag before each. oneTBB waits for the chunks under
+// way and rethrows Cancelled in the calling thread; chunks not yet started never run.
+template <typename Body>
+void for_each_chunk(std::size_t count, const CancelFlag* cancel, const Body& body) {
+  tbb::parallel_for(
+      tbb::blocked_range<std::size_t>(0, count, batch_grain),
+      [&](const tbb::blocked_range<std::size_t>& range) {
+        check(cancel);
+        body(range.begin(), range.end());
+      },
+      tbb::simple_partitioner());
+}
+
+const char* kind_of(const Object& object) {
+  if (std::holds_alternative<Sphere>(object)) return "a sphere";
+  if (std::holds_alternative<Plane>(object)) return "a plane";
+  if (std::holds_alternative<Triangle>(object)) return "a triangle";
+  return "a mesh";
+}
+
+// The mesh that contains asks about, or std::invalid_argument saying why there is none.
+const Mesh& closed_mesh(const Scene& scene, int object) {
+  const std::string name = "contains: object " + std::to_string(object);
+  if (object < 0 || static_cast<std::size_t>(object) >= scene.objects.size())
+    throw std::invalid_argument(name + ": no such object (the scene has " + std::to_string(scene.objects.size()) +
+                                ")");
+  const auto* mesh = std::get_if<Mesh>(&scene.objects[object]);
+  if (mesh == nullptr) throw std::invalid_argument(name + ": is " + kind_of(scene.objects[object]) + ", not a mesh");
+  if (!is_closed(*mesh))
+    throw std::invalid_argument(name + ": mesh is not closed (every edge must be shared by exactly two triangles "
+                                       "of opposite orientation, by vertex index)");
+  return *mesh;
+}
+
+}  // namespace
+
+void occluded(const SceneBvh& bvh, const RayBatch& rays, std::uint8_t* out, const CancelFlag* cancel) {
+  for_each_chunk(rays.count, cancel, [&](std::size_t first, std::size_t last) {
+    for (std::size_t k = first; k < last; ++k) out[k] = occluded(bvh, rays.ray(k), rays.min_t(k), rays.max_t(k));
+  });
+}
+
+void count_intersections(const SceneBvh& bvh, const RayBatch& rays, std::int32_t* out, const CancelFlag* cancel) {
+  for_each_chunk(rays.count, cancel, [&](std::size_t first, std::size_t last) {
+    for (std::size_t k = first; k < last; ++k) out[k] = count_crossings(bvh, rays.ray(k), rays.min_t(k), rays.max_t(k));
+  });
+}
+
+IntersectionList list_intersections(const SceneBvh& bvh, const RayBatch& rays, const CancelFlag* cancel) {
+  // Each chunk lists its rays' crossings into its own buffer and their numbers into
+  // offsets; the offsets are then summed and the buffers copied into place.
+  const std::size_t chunks = (rays.count + batch_grain - 1) / batch_grain;
+  std::vector<std::vector<Crossing>> buffers(chunks);
+  IntersectionList list;
+  list.offsets.assign(rays.count + 1, 0);
+  tbb::parallel_for(std::size_t{0}, chunks, [&](std::size_t chunk) {
+    check(cancel);
+    std::vector<Crossing>& buffer = buffers[chunk];
+    const std::size_t last = std::min(rays.count, (chunk + 1) * batch_grain);
+    for (std::size_t k = chunk * batch_grain; k < last; ++k) {
+      const std::size_t before = buffer.size();
+      list_crossings(bvh, rays.ray(k), rays.min_t(k), rays.max_t(k), buffer);
+      list.offsets[k + 1] = static_cast<std::int64_t>(buffer.size() - before);
+    }
+  });
+  for (std::size_t k = 0; k < rays.count; ++k) list.offsets[k + 1] += list.offsets[k];
+  const auto total = static_cast<std::size_t>(list.offsets[rays.count]);
+  list.t.resize(total);
+  list.object.resize(total);
+  list.primitive.resize(total);
+  tbb::parallel_for(std::size_t{0}, chunks, [&](std::size_t chunk) {
+    auto at = static_cast<std::size_t>(list.offsets[chunk * batch_grain]);
+    for (const Crossing& crossing : buffers[chunk]) {
+      list.t[at] = crossing.t;
+      list.object[at] = crossing.object;
+      list.primitive[at] = crossing.triangle;
+      ++at;
+    }
+    std::vector<Crossing>().swap(buffers[chunk]);
+  });
+  return list;
+}
+
+void contains(const Scene& scene, const SceneBvh& bvh, const double* points, std::size_t count, int object,
+              std::uint8_t* out, const CancelFlag* cancel) {
+  closed_mesh(scene, object);
+  const Eigen::Vector3d direction(contains_direction[0], contains_direction[1], contains_direction[2]);
+  // t > 0: the smallest positive double as t_min, since the range is inclusive.
+  const double t_min = std::numeric_limits<double>::denorm_min();
+  for_each_chunk(count, cancel, [&](std::size_t first, std::size_t last) {
+    for (std::size_t k = first; k < last; ++k) {
+      const Ray ray{{points[3 * k], points[3 * k + 1], points[3 * k + 2]}, direction};
+      out[k] = count_object_crossings(bvh, ray, t_min, infinity, object) % 2;
+    }
+  });
+}
+
+}  // namespace raycast

@@ -1,0 +1,400 @@
+// The batch queries: occluded against first_hit, count and list against the
+// single-ray crossings, contains against an exact plane test, closedness, thread
+// count independence and cancelling.
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <atomic>
+#include <bit>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <limits>
+#include <random>
+#include <stdexcept>
+#include <thread>
+#include <vector>
+
+#include <Eigen/Geometry>
+#include <tbb/global_control.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include "closed_shapes.h"
+#include "raycast/bvh.h"
+#include "raycast/crossings.h"
+#include "raycast/first_hit.h"
+#include "raycast/mesh_gen.h"
+#include "raycast/ray_queries.h"
+
+namespace raycast {
+namespace {
+
+using Eigen::Vector3d;
+
+constexpr double infinity = std::numeric_limits<double>::infinity();
+
+// Rays as the arrays a RayBatch reads, with one t range per ray.
+struct RayArrays {
+  std::vector<double> origins, directions, t_min, t_max;
+
+  void add(const Ray& ray, double from, double to) {
+    for (int k = 0; k < 3; ++k) origins.push_back(ray.origin[k]), directions.push_back(ray.direction[k]);
+    t_min.push_back(from);
+    t_max.push_back(to);
+  }
+  RayBatch batch() const {
+    RayBatch b;
+    b.count = t_min.size();
+    b.origins = origins.data();
+    b.origin_stride = 3;
+    b.directions = directions.data();
+    b.t_min = t_min.data();
+    b.t_min_stride = 1;
+    b.t_max = t_max.data();
+    b.t_max_stride = 1;
+    return b;
+  }
+};
+
+// A scene of every kind of object, with a mesh whose vertices rays can aim at.
+Scene mixed_scene() {
+  Scene scene;
+  scene.objects.push_back(make_random_soup(400, 21));
+  scene.objects.push_back(Sphere{{0.5, 0.5, 0.5}, 0.2});
+  scene.objects.push_back(Plane{{0, 0, -0.5}, Vector3d(0.1, -0.2, 1).normalized()});
+  scene.objects.push_back(Triangle{{Vector3d(0, 0, 1), Vector3d(1, 0, 1.2), Vector3d(0, 1, 1.4)}});
+  scene.objects.push_back(make_icosphere({0.3, 0.6, 0.4}, 0.25, 2));
+  return scene;
+}
+
+// Random rays into the mixed scene, a third aimed at mesh vertices, with random ranges.
+RayArrays mixed_rays(const Scene& scene, int count, std::uint64_t seed) {
+  std::mt19937_64 random(seed);
+  std::uniform_real_distribution<double> unit(0, 1), sym(-1, 1);
+  const Mesh& ball = std::get<Mesh>(scene.objects[4]);
+  RayArrays rays;
+  for (int k = 0; k < count; ++k) {
+    const Vector3d origin(2 * sym(random), 2 * sym(random), 2 * sym(random));
+    Vector3d direction(sym(random), sym(random), sym(random));
+    if (k % 3 == 0) direction = ball.vertices[k % ball.vertices.size()] - origin;
+    const double t_min = k % 2 ? 0 : unit(random);
+    rays.add({origin, direction}, t_min, k % 4 ? infinity : t_min + 2 * unit(random));
+  }
+  return rays;
+}
+
+// occluded is exactly "first_hit from t_min exists and is no further than t_max",
+// also with t_max at the first hit's t (inclusive) and just before it.
+TEST(Occluded, IsFirstHitWithinRange) {
+  const Scene scene = mixed_scene();
+  const SceneBvh bvh = build_scene_bvh(scene);
+  RayArrays rays = mixed_rays(scene, 6000, 4);
+  // Copies of the first 2000 rays whose t_max is their first hit's t, and just below it.
+  for (std::size_t k = 0; k < 2000; ++k) {
+    const Ray ray{{rays.origins[3 * k], rays.origins[3 * k + 1], rays.origins[3 * k + 2]},
+                  {rays.directions[3 * k], rays.directions[3 * k + 1], rays.directions[3 * k + 2]}};
+    if (const auto hit = first_hit(scene, ray, rays.t_min[k])) {
+      rays.add(ray, rays.t_min[k], hit->t);
+      rays.add(ray, rays.t_min[k], std::nextafter(hit->t, -infinity));
+    }
+  }
+  const RayBatch batch = rays.batch();
+  std::vector<std::uint8_t> out(batch.count, 7);
+  occluded(bvh, batch, out.data());
+  int wrong = 0, hits = 0;
+  for (std::size_t k = 0; k < batch.count; ++k) {
+    const auto hit = first_hit(scene, batch.ray(k), batch.min_t(k));
+    const bool expected = hit && hit->t <= batch.max_t(k);
+    hits += expected;
+    if (out[k] != (expected ? 1 : 0)) ++wrong;
+  }
+  EXPECT_EQ(wrong, 0) << "of " << batch.count;
+  EXPECT_GT(hits, 2000);
+  EXPECT_LT(hits, static_cast<int>(batch.count) - 2000);
+}
+
+// The batch count and list are the single-ray crossings, ray by ray, and agree with each other.
+TEST(CountIntersections, BatchesAgreeWithSingleRays) {
+  const Scene scene = mixed_scene();
+  const SceneBvh bvh = build_scene_bvh(scene);
+  const RayArrays rays = mixed_rays(scene, 10000, 9);  // more than two chunks
+  const RayBatch batch = rays.batch();
+  std::vector<std::int32_t> counts(batch.count, -1);
+  count_intersections(bvh, batch, counts.data());
+  const IntersectionList list = list_intersections(bvh, batch);
+  ASSERT_EQ(list.offsets.size(), batch.count + 1);
+  ASSERT_EQ(list.offsets[0], 0);
+  ASSERT_EQ(static_cast<std::size_t>(list.offsets.back()), list.t.size());
+  ASSERT_EQ(list.object.size(), list.t.size());
+  ASSERT_EQ(list.primitive.size(), list.t.size());
+  int wrong = 0;
+  for (std::size_t k = 0; k < batch.count; ++k) {
+    const std::vector<Crossing> expected = list_crossings(scene, batch.ray(k), batch.min_t(k), batch.max_t(k));
+    bool same = counts[k] == static_cast<int>(expected.size()) &&
+                list.offsets[k + 1] - list.offsets[k] == static_cast<std::int64_t>(expected.size());
+    for (std::size_t c = 0; same && c < expected.size(); ++c) {
+      const auto at = static_cast<std::size_t>(list.offsets[k]) + c;
+      same = std::bit_cast<std::uint64_t>(list.t[at]) == std::bit_cast<std::uint64_t>(expected[c].t) &&
+             list.object[at] == expected[c].object && list.primitive[at] == expected[c].triangle;
+    }
+    wrong += !same;
+  }
+  EXPECT_EQ(wrong, 0);
+  EXPECT_GT(list.t.size(), 3000u);
+}
+
+// A broadcast origin and t range (stride 0) read one value for every ray.
+TEST(CountIntersections, BroadcastsStrideZero) {
+  const Scene scene = mixed_scene();
+  const SceneBvh bvh = build_scene_bvh(scene);
+  const RayArrays rays = mixed_rays(scene, 500, 2);
+  const double origin[3] = {0.1, 0.2, 2.5}, t_min = 0.5, t_max = 10;
+  RayBatch batch = rays.batch();
+  batch.origins = origin;
+  batch.origin_stride = 0;
+  batch.t_min = &t_min;
+  batch.t_min_stride = 0;
+  batch.t_max = &t_max;
+  batch.t_max_stride = 0;
+  std::vector<std::int32_t> counts(batch.count);
+  count_intersections(bvh, batch, counts.data());
+  int wrong = 0;
+  for (std::size_t k = 0; k < batch.count; ++k) {
+    const Ray ray{{0.1, 0.2, 2.5}, {rays.directions[3 * k], rays.directions[3 * k + 1], rays.directions[3 * k + 2]}};
+    wrong += counts[k] != count_crossings(scene, ray, 0.5, 10);
+  }
+  EXPECT_EQ(wrong, 0);
+}
+
+TEST(IsClosed, ClosedMeshesAndBrokenOnes) {
+  for (const testing::ClosedShape& shape : testing::closed_shapes()) EXPECT_TRUE(is_closed(shape.mesh)) << shape.name;
+  EXPECT_TRUE(is_closed(Mesh{}));
+  const Mesh ball = make_icosphere({0, 0, 0}, 1, 1);
+  Mesh holed = ball;
+  holed.triangles.pop_back();
+  EXPECT_FALSE(is_closed(holed));
+  Mesh flipped = ball;
+  std::swap(flipped.triangles[5][0], flipped.triangles[5][1]);
+  EXPECT_FALSE(is_closed(flipped));
+  Mesh doubled = ball;  // a second copy of every face: four triangles per edge
+  doubled.triangles.insert(doubled.triangles.end(), ball.triangles.begin(), ball.triangles.end());
+  EXPECT_FALSE(is_closed(doubled));
+  Mesh degenerate = ball;
+  degenerate.triangles.push_back({0, 0, 1});
+  EXPECT_FALSE(is_closed(degenerate));
+  Mesh out_of_range = ball;
+  out_of_range.triangles[0][2] = static_cast<std::int32_t>(ball.vertices.size());
+  EXPECT_FALSE(is_closed(out_of_range));
+  // By index: the same surface with one vertex duplicated (same position, new index) is not closed.
+  Mesh split = ball;
+  split.vertices.push_back(split.vertices[split.triangles[0][0]]);
+  split.triangles[0][0] = static_cast<std::int32_t>(split.vertices.size() - 1);
+  EXPECT_FALSE(is_closed(split));
+  EXPECT_FALSE(is_closed(make_height_field(4, 1)));  // open
+}
+
+TEST(Contains, RefusesWhatIsNotAClosedMesh) {
+  Scene scene;
+  scene.objects.push_back(Sphere{{0, 0, 0}, 1});
+  scene.objects.push_back(make_height_field(4, 1));
+  scene.objects.push_back(make_icosphere({0, 0, 0}, 1, 1));
+  const SceneBvh bvh = build_scene_bvh(scene);
+  const double point[3] = {0, 0, 0};
+  std::uint8_t out = 7;
+  const auto message = [&](int object) {
+    try {
+      contains(scene, bvh, point, 1, object, &out);
+    } catch (const std::invalid_argument& error) {
+      return std::string(error.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_EQ(message(0), "contains: object 0: is a sphere, not a mesh");
+  EXPECT_EQ(message(1),
+            "contains: object 1: mesh is not closed (every edge must be shared by exactly two triangles of opposite "
+            "orientation, by vertex index)");
+  EXPECT_EQ(message(3), "contains: object 3: no such object (the scene has 3)");
+  EXPECT_EQ(message(-1), "contains: object -1: no such object (the scene has 3)");
+  EXPECT_EQ(out, 7);  // nothing written
+  contains(scene, bvh, point, 1, 2, &out);
+  EXPECT_EQ(out, 1);
+}
+
+// Points within 1e-7 (relative) of a convex polyhedron's faces, edges and vertices,
+// on both sides: contains against the exact answer of the polyhedron's plane test.
+TEST(Contains, NearSurfacePointsOfAConvexPolyhedron) {
+  std::mt19937_64 random(17);
+  std::uniform_real_distribution<double> unit(0, 1);
+  // A tilted, shifted icosphere (its faces are those of a convex polyhedron), other
+  // objects beside it, whose crossings contains must ignore.
+  const Eigen::Matrix3d tilt = Eigen::AngleAxisd(0.4, Vector3d(3, -1, 2).normalized()).toRotationMatrix();
+  Mesh ball = make_icosphere({0, 0, 0}, 1, 2);
+  for (Vector3d& v : ball.vertices) v = tilt * v * 3 + Vector3d(10, -20, 5);
+  Scene scene;
+  scene.objects.push_back(Sphere{{10, -20, 5}, 1});
+  scene.objects.push_back(ball);
+  scene.objects.push_back(Plane{{0, 0, 0}, {0, 0, 1}});
+  const SceneBvh bvh = build_scene_bvh(scene);
+
+  // Outward normals; every vertex is on or inside every face's plane (convexity).
+  std::vector<Vector3d> normals;
+  for (const auto& f : ball.triangles)
+    normals.push_back((ball.vertices[f[1]] - ball.vertices[f[0]]).cross(ball.vertices[f[2]] - ball.vertices[f[0]]).normalized());
+  for (std::size_t f = 0; f < normals.size(); ++f)
+    for (const Vector3d& v : ball.vertices)
+      ASSERT_LE(normals[f].dot(v - ball.vertices[ball.triangles[f][0]]), 1e-12);
+
+  const double offset = 1e-7 * 23;  // relative to the coordinates' size (about 23)
+  std::vector<double> points;
+  std::vector<int> truth;
+  int ambiguous = 0;
+  while (truth.size() < 100000) {
+    const std::size_t f = static_cast<std::size_t>(unit(random) * ball.triangles.size()) % ball.triangles.size();
+    const auto& face = ball.triangles[f];
+    // On the face, on one of its edges, or at one of its vertices.
+    double w[3] = {unit(random), unit(random), unit(random)};
+    const int kind = static_cast<int>(truth.size() % 3);
+    if (kind >= 1) w[truth.size() % 2] = 0;
+    if (kind == 2) w[(truth.size() / 2) % 3 == 0 ? 2 : 1 - truth.size() % 2] = 0;
+    const double sum = w[0] + w[1] + w[2];
+    if (sum == 0) continue;
+    Vector3d p = Vector3d::Zero();
+    for (int k = 0; k < 3; ++k) p += (w[k] / sum) * ball.vertices[face[k]];
+    const double side = unit(random) < 0.5 ? -1 : 1;
+    p += side * offset * normals[f];
+    // The plane test: inside when below every face's plane; its margin must be far above rounding.
+    double worst = -infinity;
+    for (std::size_t g = 0; g < normals.size(); ++g)
+      worst = std::max(worst, normals[g].dot(p - ball.vertices[ball.triangles[g][0]]));
+    if (std::abs(worst) < 1e-12) {
+      ++ambiguous;
+      continue;
+    }
+    points.insert(points.end(), {p.x(), p.y(), p.z()});
+    truth.push_back(worst < 0);
+  }
+  EXPECT_LT(ambiguous, 10);
+  std::vector<std::uint8_t> inside(truth.size(), 7);
+  contains(scene, bvh, points.data(), truth.size(), 1, inside.data());
+  int wrong = 0, count_inside = 0;
+  for (std::size_t k = 0; k < truth.size(); ++k) wrong += inside[k] != truth[k], count_inside += truth[k];
+  EXPECT_EQ(wrong, 0) << "of " << truth.size();
+  EXPECT_GT(count_inside, 40000);
+  EXPECT_LT(count_inside, 60000);
+}
+
+// Points inside and outside the concave closed shapes.
+TEST(Contains, KnownPointsOfClosedShapes) {
+  for (const testing::ClosedShape& shape : testing::closed_shapes()) {
+    Scene scene;
+    scene.objects.push_back(shape.mesh);
+    const SceneBvh bvh = build_scene_bvh(scene);
+    for (const bool inside : {true, false}) {
+      const std::vector<Vector3d>& points = inside ? shape.inside : shape.outside;
+      std::vector<std::uint8_t> out(points.size(), 7);
+      contains(scene, bvh, points[0].data(), points.size(), 0, out.data());
+      for (std::size_t k = 0; k < points.size(); ++k)
+        EXPECT_EQ(out[k], inside ? 1 : 0) << shape.name << " at " << points[k].transpose();
+    }
+  }
+}
+
+// Every batch query gives the same bits on one thread as on several.
+TEST(RayQueries, ResultsDoNotDependOnTheThreadCount) {
+  const Scene scene = mixed_scene();
+  const SceneBvh bvh = build_scene_bvh(scene);
+  const RayArrays rays = mixed_rays(scene, 30000, 13);
+  const RayBatch batch = rays.batch();
+  struct Results {
+    std::vector<std::uint8_t> occluded, inside;
+    std::vector<std::int32_t> counts;
+    IntersectionList list;
+  };
+  const auto run = [&](int threads) {
+    Results r;
+    r.occluded.resize(batch.count);
+    r.counts.resize(batch.count);
+    r.inside.resize(batch.count);
+    tbb::task_arena arena(threads);
+    arena.execute([&] {
+      occluded(bvh, batch, r.occluded.data());
+      count_intersections(bvh, batch, r.counts.data());
+      r.list = list_intersections(bvh, batch);
+      contains(scene, bvh, rays.origins.data(), batch.count, 4, r.inside.data());
+    });
+    return r;
+  };
+  // More threads than cores, so that the arenas of 3 and 8 really get them.
+  tbb::global_control allow(tbb::global_control::max_allowed_parallelism, 8);
+  const Results one = run(1);
+  for (const int threads : {2, 3, 8}) {
+    const Results many = run(threads);
+    EXPECT_EQ(many.occluded, one.occluded) << threads;
+    EXPECT_EQ(many.counts, one.counts) << threads;
+    EXPECT_EQ(many.inside, one.inside) << threads;
+    EXPECT_EQ(many.list.offsets, one.list.offsets) << threads;
+    EXPECT_EQ(many.list.object, one.list.object) << threads;
+    EXPECT_EQ(many.list.primitive, one.list.primitive) << threads;
+    ASSERT_EQ(many.list.t.size(), one.list.t.size());
+    EXPECT_EQ(std::memcmp(many.list.t.data(), one.list.t.data(), one.list.t.size() * sizeof(double)), 0) << threads;
+  }
+}
+
+// A set flag stops each query with Cancelled; a flag set during a long query stops
+// it within a second; afterwards the same queries run normally.
+TEST(RayQueries, CancelStopsEveryQuery) {
+  const Scene scene = mixed_scene();
+  const SceneBvh bvh = build_scene_bvh(scene);
+  const RayArrays rays = mixed_rays(scene, 3 * static_cast<int>(batch_grain), 6);
+  const RayBatch batch = rays.batch();
+  CancelFlag cancel{true};
+  std::vector<std::uint8_t> bytes(batch.count, 7);
+  std::vector<std::int32_t> counts(batch.count, -7);
+  EXPECT_THROW(occluded(bvh, batch, bytes.data(), &cancel), Cancelled);
+  EXPECT_THROW(count_intersections(bvh, batch, counts.data(), &cancel), Cancelled);
+  EXPECT_THROW(list_intersections(bvh, batch, &cancel), Cancelled);
+  EXPECT_THROW(contains(scene, bvh, rays.origins.data(), batch.count, 4, bytes.data(), &cancel), Cancelled);
+  EXPECT_EQ(bytes, std::vector<std::uint8_t>(batch.count, 7));  // nothing was written
+  EXPECT_EQ(counts, std::vector<std::int32_t>(batch.count, -7));
+
+  // A long query (a million rays through a big mesh), cancelled from another thread.
+  Scene big;
+  big.objects.push_back(make_icosphere({0, 0, 0}, 1, 6));
+  const SceneBvh big_bvh = build_scene_bvh(big);
+  std::vector<double> directions;
+  std::mt19937_64 random(1);
+  std::normal_distribution<double> normal;
+  const std::size_t count = 1000000;
+  for (std::size_t k = 0; k < 3 * count; ++k) directions.push_back(normal(random));
+  const double origin[3] = {0.1, 0.2, 0.3}, t_min = 0, t_max = infinity;
+  const RayBatch long_batch{count, origin, 0, directions.data(), 3, &t_min, 0, &t_max, 0};
+  std::vector<std::int32_t> long_counts(count, -7);
+  CancelFlag stop{false};
+  std::chrono::steady_clock::time_point stopped_at;
+  std::thread stopper([&] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    stopped_at = std::chrono::steady_clock::now();
+    stop = true;
+  });
+  EXPECT_THROW(count_intersections(big_bvh, long_batch, long_counts.data(), &stop), Cancelled);
+  const auto returned_at = std::chrono::steady_clock::now();
+  stopper.join();
+  EXPECT_LT(std::chrono::duration<double>(returned_at - stopped_at).count(), 1.0);
+  // Whole rays only: each count is either untouched or the ray's own.
+  int partial = 0;
+  for (std::size_t k = 0; k < count; k += 997)
+    if (long_counts[k] != -7 && long_counts[k] != 1) ++partial;
+  EXPECT_EQ(partial, 0);
+  EXPECT_GT(std::count(long_counts.begin(), long_counts.end(), -7), 0);  // it did stop early
+
+  cancel = false;
+  EXPECT_NO_THROW(count_intersections(bvh, batch, counts.data(), &cancel));
+  for (std::size_t k = 0; k < batch.count; ++k)
+    ASSERT_EQ(counts[k], count_crossings(scene, batch.ray(k), batch.min_t(k), batch.max_t(k)));
+}
+
+}  // namespace
+}  // namespace raycast
