@@ -9,6 +9,7 @@ nanobind_add_module(raycast_python_module NB_STATIC
   src/module.cpp
   src/scene_binding.cpp
   src/camera_binding.cpp
+  src/view_binding.cpp
   src/run_query.cpp
   src/checks.cpp)
 set_target_properties(raycast_python_module PROPERTIES OUTPUT_NAME _core)

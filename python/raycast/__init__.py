@@ -8,6 +8,7 @@ id, depth and normal images, all on numpy arrays, without the GIL, on every core
 
 from raycast._core import Camera, InputError, __version__, get_threads, read_png, set_threads
 from raycast._scene import Hits, IntersectionLists, Scene, load_mesh, load_scene
+from raycast.views import orbit_cameras, write_view
 
 __all__ = [
     "Camera",
@@ -19,6 +20,8 @@ __all__ = [
     "get_threads",
     "load_mesh",
     "load_scene",
+    "orbit_cameras",
     "read_png",
     "set_threads",
+    "write_view",
 ]

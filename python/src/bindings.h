@@ -7,5 +7,6 @@ namespace raycast_python {
 
 void bind_camera(nanobind::module_& m);
 void bind_scene(nanobind::module_& m);
+void bind_views(nanobind::module_& m);
 
 }  // namespace raycast_python

@@ -25,4 +25,5 @@ NB_MODULE(_core, m) {
 
   raycast_python::bind_camera(m);
   raycast_python::bind_scene(m);
+  raycast_python::bind_views(m);
 }
