@@ -11,7 +11,9 @@ Ray does not retry it and the other jobs go on.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
 from typing import Callable, Dict, List
 
 from raycast._batch_work import (SceneCache, error_message, job_cameras, listing_missing, render_chunk,
@@ -50,8 +52,19 @@ def run_ray(jobs: List[Job], todo: Dict[int, List[int]], summaries: Dict[int, di
         import ray
     except ImportError:
         raise RuntimeError("--ray needs Ray: pip install 'raycast[ray]'") from None
-    if not ray.is_initialized():
-        ray.init(address=address, log_to_driver=False)
+    # Ray prints its notices (a worker died, ...) to stdout, where the summary goes: to stderr with them.
+    with contextlib.redirect_stdout(sys.stderr):
+        connected = not ray.is_initialized()
+        if connected:
+            ray.init(address=address, log_to_driver=False)
+        try:
+            return _run(ray, jobs, todo, summaries, workers, chunk, retries, advance)
+        finally:
+            if connected:
+                ray.shutdown()
+
+
+def _run(ray, jobs, todo, summaries, workers, chunk, retries, advance) -> dict:
     cpus = int(ray.cluster_resources().get("CPU", 1))
     in_flight = 2 * (workers or cpus)
     remote = ray.remote(num_cpus=1, max_retries=retries)(render_task)
