@@ -349,6 +349,33 @@ std::optional<Hit> complete_search(const Scene& scene, const SceneBvh& bvh, cons
   return Hit{found.object, found.triangle, found.t, triangle_normal(listed[0], listed[1], listed[2])};
 }
 
+// first_hits_bvh for a tree with nothing in it (no boxed or loose primitives):
+// only the planes, each ray tested against them as intersect_plane does (from the
+// origin's precomputed numerators when the ray starts there: the same expression
+// on the same operands), the nearest kept, the earlier plane on equal t (planes
+// are in object order), as first_hit keeps them. No walk to set up.
+void first_hits_of_planes(const SceneBvh& bvh, const BvhOrigin& origin, std::span<const Ray> rays, double min_t,
+                          std::span<std::optional<Hit>> hits) {
+  for (std::size_t k = 0; k < rays.size(); ++k) {
+    const Ray& ray = rays[k];
+    const bool from_origin = std::memcmp(ray.origin.data(), origin.origin.data(), 3 * sizeof(double)) == 0;
+    double best_t = 0;
+    std::size_t best = bvh.planes.size();
+    for (std::size_t p = 0; p < bvh.planes.size(); ++p) {
+      const Plane& plane = bvh.planes[p].plane;
+      const double denominator = ray.direction.dot(plane.normal);
+      if (denominator == 0) continue;
+      const double numerator = from_origin ? origin.plane_numerators[p] : (plane.point - ray.origin).dot(plane.normal);
+      const double t = numerator / denominator;
+      if (t >= min_t && (best == bvh.planes.size() || t < best_t)) best_t = t, best = p;
+    }
+    if (best == bvh.planes.size())
+      hits[k] = std::nullopt;
+    else
+      hits[k] = Hit{bvh.planes[best].object, -1, best_t, bvh.planes[best].plane.normal};
+  }
+}
+
 }  // namespace
 
 std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh& bvh, const BvhOrigin& origin,
@@ -364,6 +391,10 @@ std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh
 void first_hits_bvh(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& origin, std::span<const Ray> rays,
                     double min_t, std::span<std::optional<Hit>> hits) {
   if (hits.size() < rays.size()) throw std::invalid_argument("first_hits_bvh: fewer hits than rays");
+  if (bvh.nodes.empty() && bvh.loose.empty()) {
+    first_hits_of_planes(bvh, origin, rays, min_t, hits);
+    return;
+  }
   std::size_t first = 0;
   Search searches[16];
   for (; first + 16 <= rays.size(); first += 16) {

@@ -10,6 +10,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include "ray_grid.h"
 #include "raycast/bvh.h"
 #include "raycast/first_hit.h"
 
@@ -71,6 +72,7 @@ Images render_with(const Camera& camera, const RenderOptions& options, const Fir
   // Each pixel is written by exactly one task, so the images do not depend on how
   // the work is shared among threads. Pixels go in blocks (bands of block_height
   // rows): neighbouring rays, which the BVH traces together.
+  const detail::RayGrid grid = detail::make_ray_grid(camera, width, height);
   const int bands = (height + block_height - 1) / block_height;
   std::atomic<int> rows_finished = 0;
   tbb::parallel_for(tbb::blocked_range<int>(0, bands), [&](const tbb::blocked_range<int>& range) {
@@ -84,7 +86,7 @@ Images render_with(const Camera& camera, const RenderOptions& options, const Fir
         int n = 0;
         for (int i = block_height * band; i < std::min(block_height * (band + 1), height); ++i)
           for (int j = j0; j < std::min(j0 + block_width, width); ++j) {
-            rays[n] = viewing_ray(camera, i, j, width, height);
+            rays[n] = detail::grid_ray(grid, i, j);  // viewing_ray's bits
             pixels[n++] = static_cast<std::size_t>(i) * width + j;
           }
         first_hits_of(rays, n, hits);

@@ -4,6 +4,7 @@ include(GoogleTest)
 add_executable(raycast_tests
   bvh_test.cpp
   corner_order_test.cpp
+  render_pipeline_test.cpp
   camera_test.cpp
   cli_test.cpp
   cli_float_test.cpp

@@ -1,0 +1,110 @@
+// The renderer's pixel pipeline (issue 9, section 2): the rays it generates per
+// image are viewing_ray's bit for bit, and scenes with nothing in the tree (empty,
+// planes only), which skip the walk, render exactly as the exhaustive loop does.
+
+#include <gtest/gtest.h>
+
+#include <bit>
+#include <cstdint>
+#include <random>
+#include <string>
+
+#include <Eigen/Geometry>
+
+#include "../src/ray_grid.h"
+#include "raycast/bvh.h"
+#include "raycast/camera.h"
+#include "raycast/first_hit.h"
+#include "raycast/render.h"
+
+namespace raycast {
+namespace {
+
+using Eigen::Vector3d;
+
+std::uint64_t bits(double x) { return std::bit_cast<std::uint64_t>(x); }
+
+// Every pixel's ray from the grid against viewing_ray, bit for bit.
+void expect_grid_is_viewing_ray(const Camera& camera, int width, int height, const std::string& what) {
+  const detail::RayGrid grid = detail::make_ray_grid(camera, width, height);
+  int failures = 0;
+  for (int i = 0; i < height && failures < 5; ++i)
+    for (int j = 0; j < width && failures < 5; ++j) {
+      const Ray expected = viewing_ray(camera, i, j, width, height), actual = detail::grid_ray(grid, i, j);
+      bool same = true;
+      for (int axis = 0; axis < 3; ++axis)
+        same = same && bits(expected.origin[axis]) == bits(actual.origin[axis]) &&
+               bits(expected.direction[axis]) == bits(actual.direction[axis]);
+      if (!same) {
+        ++failures;
+        ADD_FAILURE() << what << ": pixel (" << i << ", " << j << "): viewing_ray " << expected.direction.transpose()
+                      << ", grid " << actual.direction.transpose();
+      }
+    }
+}
+
+TEST(RenderPipeline, GridRaysAreViewingRaysBitForBit) {
+  expect_grid_is_viewing_ray(make_camera({0, 0, 5}, {0, 0, -1}, {0, 1, 0}, 3, 1.7777777778, 1), 1920, 1080, "course camera");
+  expect_grid_is_viewing_ray(make_camera({0, 0, 5}, {0, 0, -1}, {0, 1, 0}, 3, 1.7777777778, 1), 1, 1, "one pixel");
+  std::mt19937_64 random(11);
+  std::uniform_real_distribution<double> coordinate(-3, 3), size(0.1, 4);
+  std::uniform_int_distribution<int> pixels(1, 300);
+  for (int k = 0; k < 20; ++k) {
+    const Vector3d eye(coordinate(random), coordinate(random), coordinate(random));
+    const Vector3d look(coordinate(random), coordinate(random), coordinate(random));
+    const Vector3d up(coordinate(random), coordinate(random), coordinate(random));
+    expect_grid_is_viewing_ray(make_camera(eye, look, up, size(random), size(random), size(random)), pixels(random),
+                               pixels(random), "random camera " + std::to_string(k));
+  }
+  // An off-centre pinhole camera (non-zero shifts).
+  Eigen::Matrix3d intrinsics;
+  intrinsics << 500, 0, 301.5, 0, 480, 170.25, 0, 0, 1;
+  Eigen::Matrix4d pose = Eigen::Matrix4d::Identity();
+  pose.topLeftCorner<3, 3>() = Eigen::AngleAxisd(0.3, Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  pose.topRightCorner<3, 1>() = Vector3d(0.5, -1, 4);
+  expect_grid_is_viewing_ray(make_pinhole_camera(intrinsics, pose, 640, 360), 640, 360, "pinhole camera");
+}
+
+Scene scene_of(std::vector<Object> objects) {
+  Scene scene;
+  scene.camera = make_camera({0, 0, 5}, {0, 0.2, -1}, {0, 1, 0}, 1, 1.6, 0.9);
+  scene.objects = std::move(objects);
+  return scene;
+}
+
+void expect_same_images(const Scene& scene, const std::string& what) {
+  RenderOptions options;
+  options.width = 203, options.height = 117;  // blocks cut at the right and bottom edges
+  options.accelerator = Accelerator::bvh;
+  const Images fast = render(scene, options);
+  options.accelerator = Accelerator::exhaustive;
+  const Images exact = render(scene, options);
+  EXPECT_EQ(fast.id.pixels, exact.id.pixels) << what;
+  EXPECT_EQ(fast.depth.pixels, exact.depth.pixels) << what;
+  EXPECT_EQ(fast.normal.pixels, exact.normal.pixels) << what;
+}
+
+TEST(RenderPipeline, ScenesWithoutBoxedPrimitivesRenderAsTheExhaustiveLoop) {
+  expect_same_images(scene_of({}), "empty scene");
+  const Plane floor{{0, -1, 0}, Vector3d(0, 1, 0)}, wall{{0, 0, -3}, Vector3d(0.1, 0, 1).normalized()};
+  const Plane through_eye{{0, 0, 5}, Vector3d(1, 0, 0)}, behind{{0, 0, 9}, Vector3d(0, 0, 1)};
+  const Plane other_side{{0, -1, 0}, Vector3d(0, -1, 0)};  // floor's plane, normal flipped: ties with floor
+  expect_same_images(scene_of({floor}), "one plane");
+  expect_same_images(scene_of({wall, floor, through_eye, behind}), "four planes");
+  expect_same_images(scene_of({other_side, floor, wall}), "tied planes, the earlier first");
+  expect_same_images(scene_of({floor, other_side, wall}), "tied planes, the other first");
+  expect_same_images(scene_of({Mesh{}, wall, Mesh{}, floor}), "empty meshes and planes");
+  // The tie between the two coincident planes goes to the lower object index.
+  const Scene tied = scene_of({other_side, floor});
+  const SceneBvh bvh = build_scene_bvh(tied);
+  const BvhOrigin eye = make_bvh_origin(bvh, tied.camera.eye);
+  const Ray down = viewing_ray(tied.camera, 99, 50, 100, 100);
+  std::optional<Hit> hit;
+  first_hits_bvh(tied, bvh, eye, std::span<const Ray>(&down, 1), 1.0, std::span<std::optional<Hit>>(&hit, 1));
+  ASSERT_TRUE(hit);
+  EXPECT_EQ(hit->object, 0);
+  EXPECT_EQ(hit->normal, Vector3d(0, -1, 0));
+}
+
+}  // namespace
+}  // namespace raycast
