@@ -117,17 +117,24 @@ def server_table(scenes, repeat, results):
     print("|---|---|---|---:|---:|---:|")
     for name, scene in scenes:
         viewer = support.Viewer(scene)
-        camera = json.loads(pathlib.Path(scene).read_text())["camera"]
-        for width, height in [(640, 360), (1920, 1080)]:
-            for pass_name in ("id", "depth", "normal"):
-                render_ms, request_ms = server_times(viewer, camera, width, height, pass_name, repeat)
-                command_ms = render_command_ms(scene, width, height, pass_name, repeat)
-                results["server"].append(dict(scene=name, width=width, height=height, pass_name=pass_name,
-                                              render_ms=render_ms, request_ms=request_ms, command_ms=command_ms))
-                print(f"| {name} | {width}x{height} | {pass_name} | {render_ms:.1f} | {request_ms:.1f} | "
-                      f"{command_ms:.1f} |")
-        viewer.stop()
+        try:
+            server_rows(name, scene, viewer, repeat, results)
+        finally:
+            viewer.stop()
     print()
+
+
+def server_rows(name, scene, viewer, repeat, results):
+    """One table row per size and pass of one scene."""
+    camera = json.loads(pathlib.Path(scene).read_text())["camera"]
+    for width, height in [(640, 360), (1920, 1080)]:
+        for pass_name in ("id", "depth", "normal"):
+            render_ms, request_ms = server_times(viewer, camera, width, height, pass_name, repeat)
+            command_ms = render_command_ms(scene, width, height, pass_name, repeat)
+            results["server"].append(dict(scene=name, width=width, height=height, pass_name=pass_name,
+                                          render_ms=render_ms, request_ms=request_ms, command_ms=command_ms))
+            print(f"| {name} | {width}x{height} | {pass_name} | {render_ms:.1f} | {request_ms:.1f} | "
+                  f"{command_ms:.1f} |")
 
 
 def browser_table(scenes, orbit_seconds, results):
@@ -139,12 +146,14 @@ def browser_table(scenes, orbit_seconds, results):
     with sync_playwright() as playwright:
         for name, scene in scenes:
             viewer = support.Viewer(scene)
-            for preview in (False, True):
-                fps, full_fps, moves = browser_fps(playwright, viewer, orbit_seconds, preview)
-                mode = "320x180 previews" if preview else "640x360 frames"
-                results["browser"].append(dict(scene=name, preview=preview, fps=fps, full_fps=full_fps))
-                print(f"| {name} | {mode} | {fps:.1f} | {full_fps:.1f} | {moves:.0f} |")
-            viewer.stop()
+            try:
+                for preview in (False, True):
+                    fps, full_fps, moves = browser_fps(playwright, viewer, orbit_seconds, preview)
+                    mode = "320x180 previews" if preview else "640x360 frames"
+                    results["browser"].append(dict(scene=name, preview=preview, fps=fps, full_fps=full_fps))
+                    print(f"| {name} | {mode} | {fps:.1f} | {full_fps:.1f} | {moves:.0f} |")
+            finally:
+                viewer.stop()
 
 
 if __name__ == "__main__":
