@@ -1,7 +1,6 @@
 #include "raycast/mesh_info.h"
 
 #include <algorithm>
-#include <array>
 #include <cstdint>
 #include <cstring>
 #include <fstream>
@@ -12,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "raycast/error.h"
+#include "raycast/ray_queries.h"
 
 namespace raycast {
 
@@ -40,26 +40,6 @@ std::vector<std::uint32_t> weld_ids(const Mesh& mesh, std::vector<Eigen::Vector3
       id_of[corner] = at->second;
     }
   return id_of;
-}
-
-// Closedness with corners matched by the ids of weld_ids.
-bool closed_with(const Mesh& mesh, const std::vector<std::uint32_t>& id_of) {
-  if (mesh.triangles.empty()) return false;
-  std::vector<std::uint64_t> edges;
-  edges.reserve(3 * mesh.triangles.size());
-  auto edge = [](std::uint32_t from, std::uint32_t to) { return (std::uint64_t{from} << 32) | to; };
-  for (const auto& triangle : mesh.triangles) {
-    const std::array<std::uint32_t, 3> c{id_of[triangle[0]], id_of[triangle[1]], id_of[triangle[2]]};
-    if (c[0] == c[1] || c[1] == c[2] || c[2] == c[0]) return false;
-    for (int k = 0; k < 3; ++k) edges.push_back(edge(c[k], c[(k + 1) % 3]));
-  }
-  // Each directed edge exactly once, and its reverse exactly once (in another triangle,
-  // since a triangle's own edges all run the same way round).
-  std::sort(edges.begin(), edges.end());
-  if (std::adjacent_find(edges.begin(), edges.end()) != edges.end()) return false;
-  return std::all_of(edges.begin(), edges.end(), [&](std::uint64_t e) {
-    return std::binary_search(edges.begin(), edges.end(), edge(static_cast<std::uint32_t>(e), static_cast<std::uint32_t>(e >> 32)));
-  });
 }
 
 }  // namespace
@@ -94,9 +74,10 @@ MeshInfo describe_mesh(const Mesh& mesh) {
   info.bounds = mesh_bounds(mesh);
   for (std::size_t k = 0; k < mesh.triangles.size(); ++k)
     info.degenerate_triangles += is_degenerate(mesh, static_cast<int>(k));
-  std::vector<Eigen::Vector3d> points;
-  info.closed = closed_with(mesh, weld_ids(mesh, points));
-  info.distinct_vertices = points.size();
+  // Closed as contains() needs it (is_closed, by index), once equal corners are one vertex.
+  const Mesh welded = weld_vertices(mesh);
+  info.distinct_vertices = welded.vertices.size();
+  info.closed = !mesh.triangles.empty() && is_closed(welded);
   return info;
 }
 

@@ -41,9 +41,9 @@ struct MeshInfo {
   std::size_t distinct_vertices = 0;    // distinct coordinates among those the triangles use
   std::optional<Bounds> bounds;         // nothing without triangles
   std::size_t degenerate_triangles = 0;
-  bool closed = false;                  // at least one triangle, none with two corners at one point, and
-                                        // every edge shared by exactly two triangles of opposite orientation
-                                        // (a -> b in one, b -> a in the other), corners matched by coordinates
+  bool closed = false;                  // at least one triangle and is_closed (ray_queries.h) once welded:
+                                        // none with two corners at one point, every edge shared by exactly
+                                        // two triangles of opposite orientation (a -> b, b -> a)
 };
 
 // Counts, bounds, degenerate triangles and closedness of a mesh.
