@@ -101,7 +101,7 @@ int main(int argc, char** argv) {
   int width = 1920, height = 1080, repeat = 5, threads = 2;
   long long exhaustive_max_triangles = 1000;
   std::size_t ray_count = 2'000'000;
-  bool embree = true, stream = false;
+  bool embree = true, stream = true;
   std::string json_path = "raycast_bench.json", folder = "", spheres = "user";
   std::vector<std::string> only, files;
   EmbreeSettings settings;
@@ -119,7 +119,7 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"user", "points"}))
       ->capture_default_str();
   app.add_option("--embree-config", settings.device_config, "Extra rtcNewDevice settings, e.g. max_isa=avx2");
-  app.add_flag("--embree-stream", stream, "Also measure rtcIntersect1M streams (coherent) per tile");
+  app.add_flag("!--no-embree-stream", stream, "Skip Embree's rtcIntersect1M streams (coherent, one per tile)");
   app.add_option("scenes", files, "Scene files to add");
   CLI11_PARSE(app, argc, argv);
   settings.threads = threads;
