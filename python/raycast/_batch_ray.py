@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
+import time
 from typing import Callable, Dict, List
 
 from raycast._batch_work import (SceneCache, error_message, job_cameras, listing_missing, render_chunk,
@@ -46,7 +47,7 @@ def chunks_of(views: List[int], size: int) -> List[List[int]]:
 def run_ray(jobs: List[Job], todo: Dict[int, List[int]], summaries: Dict[int, dict], address: str,
             workers: int, chunk: int, retries: int, advance: Callable[[int], None]) -> dict:
     """Runs the views in todo on the cluster at address ("auto": the running one); returns facts
-    about the run: tasks, scene loads by the workers (a worker loads a scene once, however many
+    about the run: the seconds spent connecting, tasks, scene loads by the workers (a worker loads a scene once, however many
     of its chunks it runs), the worker pids that ran them, the cluster's CPUs."""
     try:
         import ray
@@ -55,10 +56,13 @@ def run_ray(jobs: List[Job], todo: Dict[int, List[int]], summaries: Dict[int, di
     # Ray prints its notices (a worker died, ...) to stdout, where the summary goes: to stderr with them.
     with contextlib.redirect_stdout(sys.stderr):
         connected = not ray.is_initialized()
+        start = time.perf_counter()
         if connected:
             ray.init(address=address, log_to_driver=False)
+        connect_seconds = time.perf_counter() - start
         try:
-            return _run(ray, jobs, todo, summaries, workers, chunk, retries, advance)
+            return {**_run(ray, jobs, todo, summaries, workers, chunk, retries, advance),
+                    "connect_seconds": round(connect_seconds, 6)}
         finally:
             if connected:
                 ray.shutdown()
