@@ -25,6 +25,7 @@ add_executable(raycast_tests
   sphere_test.cpp
   test_support.cpp
   triangle_test.cpp
+  view_files_test.cpp
   watertight_test.cpp
 )
 target_compile_options(raycast_tests PRIVATE ${RAYCAST_COMPILE_OPTIONS})
