@@ -177,6 +177,13 @@ def measure_raycast_extras(args, mesh="330k"):
     return {"mesh": mesh, "overhead": overhead, "memory": peak}
 
 
+def write_json(results, path):
+    """Writes the results so far (after each mesh, so a long run keeps what it measured)."""
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    with open(path, "w") as out:
+        json.dump(results, out, indent=1)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--meshes", default=",".join(data.MESHES), help="comma-separated: bunny,330k,5M")
@@ -222,11 +229,10 @@ def main():
                 settings = {kind: results["meshes"][mesh]["ray_sets"][kind]["libraries"][b.name]["settings"]
                             for kind in ("camera", "random")}
                 results["meshes"][mesh]["libraries"][b.name]["memory"] = measure_memory(key, mesh, settings, args)
+        write_json(results, args.json)
     if "raycast" in keys:
         results["raycast"] = measure_raycast_extras(args)
-    os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
-    with open(args.json, "w") as out:
-        json.dump(results, out, indent=1)
+    write_json(results, args.json)
     print(report.markdown(results))
     print(f"bench-python: wrote {args.json}", file=sys.stderr)
 
