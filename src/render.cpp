@@ -4,6 +4,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
 #include <string>
 
@@ -79,6 +80,11 @@ Images render_with(const Camera& camera, const RenderOptions& options, const Fir
     // Declared once per task (a fresh array per block would be zeroed each time);
     // first_hits_of writes all of the block's n entries.
     std::array<std::optional<Hit>, block_pixels> hits;
+    // Neighbouring pixels often share a normal (planes, flat triangles): its colour is
+    // kept for the next pixel with the same normal bits.
+    bool have_last = false;
+    Eigen::Vector3d last_normal;
+    std::array<std::uint8_t, 3> last_colour{};
     for (int band = range.begin(); band != range.end(); ++band) {
       for (int j0 = 0; j0 < width; j0 += block_width) {
         std::array<Ray, block_pixels> rays;
@@ -97,8 +103,14 @@ Images render_with(const Camera& camera, const RenderOptions& options, const Fir
           if (options.passes.id) std::ranges::copy(id_colour(hit->object), &images.id.pixels[3 * pixel]);
           if (options.passes.depth)
             images.depth.pixels[pixel] = depth_grey(camera.focal_length, hit->t, rays[k].direction);
-          if (options.passes.normal)
-            std::ranges::copy(normal_colour(hit->normal), &images.normal.pixels[3 * pixel]);
+          if (options.passes.normal) {
+            if (!have_last || std::memcmp(hit->normal.data(), last_normal.data(), sizeof(double) * 3) != 0) {
+              have_last = true;
+              last_normal = hit->normal;
+              last_colour = normal_colour(hit->normal);
+            }
+            std::ranges::copy(last_colour, &images.normal.pixels[3 * pixel]);
+          }
         }
       }
       if (options.rows_done)

@@ -106,5 +106,36 @@ TEST(RenderPipeline, ScenesWithoutBoxedPrimitivesRenderAsTheExhaustiveLoop) {
   EXPECT_EQ(hit->normal, Vector3d(0, -1, 0));
 }
 
+TEST(RenderPipeline, EveryPixelIsWhatTheTextbookStepsGive) {
+  // Planes, a sphere and triangles: many pixels sharing a normal, many not.
+  Scene scene = scene_of({Plane{{0, -1, 0}, Vector3d(0, 1, 0)}, Sphere{{0.5, 0, 0}, 0.6},
+                          Triangle{{Vector3d(-2, -1, -1), Vector3d(-0.5, 1, -1.5), Vector3d(-1.5, -0.5, 0.5)}},
+                          Plane{{0, 0, -4}, Vector3d(0, 0.1, 1).normalized()}});  // x = 0 as the floor
+  scene.objects.push_back(Triangle{{Vector3d(1, -0.5, 1), Vector3d(2, 0.5, 0), Vector3d(1.5, 1, 1)}});
+  RenderOptions options;
+  options.width = 161, options.height = 97;
+  const Images images = render(scene, options);
+  int hits = 0;
+  for (int i = 0; i < options.height; ++i)
+    for (int j = 0; j < options.width; ++j) {
+      const auto pixel = static_cast<std::size_t>(i) * options.width + j;
+      const Ray ray = viewing_ray(scene.camera, i, j, options.width, options.height);
+      const auto hit = first_hit(scene, ray, 1.0);
+      std::array<std::uint8_t, 3> id{0, 0, 0}, normal{0, 0, 0};
+      std::uint8_t depth = 0;
+      if (hit) {
+        ++hits;
+        id = id_colour(hit->object), normal = normal_colour(hit->normal);
+        depth = depth_grey(scene.camera.focal_length, hit->t, ray.direction);
+      }
+      for (int c = 0; c < 3; ++c) {
+        ASSERT_EQ(images.id.pixels[3 * pixel + c], id[c]) << i << ", " << j;
+        ASSERT_EQ(images.normal.pixels[3 * pixel + c], normal[c]) << i << ", " << j;
+      }
+      ASSERT_EQ(images.depth.pixels[pixel], depth) << i << ", " << j;
+    }
+  EXPECT_GT(hits, options.width * options.height / 2);
+}
+
 }  // namespace
 }  // namespace raycast
