@@ -58,7 +58,10 @@ def run_ray(jobs: List[Job], todo: Dict[int, List[int]], summaries: Dict[int, di
         connected = not ray.is_initialized()
         start = time.perf_counter()
         if connected:
-            ray.init(address=address, log_to_driver=False)
+            try:
+                ray.init(address=address, log_to_driver=False)
+            except Exception as error:  # Ray raises ConnectionError, ValueError, ... for an unusable address
+                raise RuntimeError(f"--ray {address}: cannot connect to a Ray cluster ({error_message(error)})") from None
         connect_seconds = time.perf_counter() - start
         try:
             return {**_run(ray, jobs, todo, summaries, workers, chunk, retries, advance),
