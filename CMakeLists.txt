@@ -134,6 +134,10 @@ install(EXPORT raycastTargets NAMESPACE raycast:: DESTINATION ${CMAKE_INSTALL_LI
 
 # The benchmark: Embree 3 is linked here only, as a comparison backend.
 if(RAYCAST_BUILD_BENCH)
+  # The ray queries side by side (no Embree needed).
+  add_executable(raycast_queries_bench bench/ray_queries_bench.cpp)
+  target_link_libraries(raycast_queries_bench PRIVATE raycast TBB::tbb)
+  target_compile_options(raycast_queries_bench PRIVATE ${RAYCAST_COMPILE_OPTIONS})
   find_package(embree 3 QUIET)
   if(embree_FOUND)
     add_executable(raycast_bench bench/raycast_bench.cpp bench/bench_scenes.cpp bench/measure.cpp
