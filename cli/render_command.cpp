@@ -134,22 +134,26 @@ int run_render(const RenderParams& params) {
   std::uint64_t rays_before = 0;  // rays of the views already rendered
   const RowsDone rows_done = [&](int rows) { progress.set_done(rays_before + static_cast<std::uint64_t>(rows) * width); };
 
-  AtomicFileGroup files;
+  // Declared in this order so that on an error the temporaries go first, then the
+  // folders made for them (empty by then).
   CreatedFolders view_folders;
+  AtomicFileGroup files;
   std::vector<double> render_times;
   for (int round = 0; round < repeat; ++round) {
-    const auto render_start = Clock::now();
+    double round_ms = 0;  // casting only: encoding and writing the files are not counted
     for (std::size_t k = 0; k < views.size(); ++k) {
       const Camera& view = views[k];
       const bool keep = round == repeat - 1;
       const fs::path view_path = views.size() > 1 || overrides.orbit > 0 ? folder / view_folder_name(k) : folder;
       if (keep) view_folders.create(view_path);
+      const auto render_start = Clock::now();
       const ViewData data = compute_view(scene, bvh ? &*bvh : nullptr, view, settings, rows_done);
+      round_ms += milliseconds_since(render_start);
       if (keep) add_view_files(files, view_path, data, settings);
       rays_before += static_cast<std::uint64_t>(pixels);
       progress.set_done(rays_before);
     }
-    render_times.push_back(milliseconds_since(render_start));
+    render_times.push_back(round_ms);
   }
   progress.finish();
 

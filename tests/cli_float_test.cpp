@@ -197,6 +197,21 @@ TEST(CommandCamera, OrbitViewsAndCamerasJson) {
   EXPECT_NE(read_bytes(out / "0000/id.png"), read_bytes(out / "0001/id.png"));
 }
 
+TEST(CommandCamera, FailedOrbitLeavesNothingBehind) {
+  TemporaryFolder folder;
+  const fs::path scene = write_scene(folder, "scene.json", scene_camera);
+  const fs::path out = folder.path() / "orbit";
+  fs::create_directories(out);
+  std::ofstream(out / "0001") << "a file where view 1's folder would go";
+  const auto result = run_raycast({"render", scene.string(), "-o", out.string(), "-W", "16", "-H", "9", "--orbit", "3",
+                                   "--format", "npy"});
+  EXPECT_EQ(result.exit_code, 1);
+  EXPECT_NE(result.err.find("0001: cannot create the output folder"), std::string::npos) << result.err;
+  // View 0 was cast and its files written to temporaries: all gone, with its folder.
+  EXPECT_EQ(testing::list_files(out), std::vector<std::string>{"0001"});
+  EXPECT_FALSE(fs::exists(out / "0000"));
+}
+
 TEST(CommandProgress, OnlyOnATerminalOrWhenAsked) {
   TemporaryFolder folder;
   // Renders that would take hours, stopped by timeout(1) after 2.5 s: the automatic bar
