@@ -4,6 +4,8 @@
 
 #include "raycast/ray_queries.h"
 
+#include "raycast/mesh_info.h"
+
 #include <algorithm>
 #include <limits>
 #include <stdexcept>
@@ -15,6 +17,7 @@
 #include <tbb/partitioner.h>
 
 #include "raycast/crossings.h"
+#include "raycast/mesh_info.h"
 
 namespace raycast {
 
@@ -56,9 +59,11 @@ const Mesh& closed_mesh(const Scene& scene, int object) {
                                 ")");
   const auto* mesh = std::get_if<Mesh>(&scene.objects[object]);
   if (mesh == nullptr) throw std::invalid_argument(name + ": is " + kind_of(scene.objects[object]) + ", not a mesh");
-  if (!is_closed(*mesh))
+  // Matched by position, not index: STL lists every corner anew. The parity argument
+  // holds all the same, since equal coordinates give equal sheared points.
+  if (!is_closed(weld_vertices(*mesh)))
     throw std::invalid_argument(name + ": mesh is not closed (every edge must be shared by exactly two triangles "
-                                       "of opposite orientation, by vertex index)");
+                                       "of opposite orientation, vertices matched by position)");
   return *mesh;
 }
 

@@ -215,12 +215,36 @@ TEST(Contains, RefusesWhatIsNotAClosedMesh) {
   EXPECT_EQ(message(0), "contains: object 0: is a sphere, not a mesh");
   EXPECT_EQ(message(1),
             "contains: object 1: mesh is not closed (every edge must be shared by exactly two triangles of opposite "
-            "orientation, by vertex index)");
+            "orientation, vertices matched by position)");
   EXPECT_EQ(message(3), "contains: object 3: no such object (the scene has 3)");
   EXPECT_EQ(message(-1), "contains: object -1: no such object (the scene has 3)");
   EXPECT_EQ(out, 7);  // nothing written
   contains(scene, bvh, point, 1, 2, &out);
   EXPECT_EQ(out, 1);
+}
+
+// An STL-style mesh (every corner its own vertex, as the STL reader gives it) is closed
+// once matched by position, and contains answers for it as for the welded mesh.
+TEST(Contains, AcceptsAMeshWhoseCornersAreNotShared) {
+  const Mesh welded = make_icosphere({0.1, 0, 0}, 1, 2);
+  Mesh unshared;
+  for (const auto& corners : welded.triangles) {
+    const auto first = static_cast<std::int32_t>(unshared.vertices.size());
+    for (const std::int32_t index : corners) unshared.vertices.push_back(welded.vertices[index]);
+    unshared.triangles.push_back({first, first + 1, first + 2});
+  }
+  ASSERT_FALSE(is_closed(unshared));
+  Scene scene;
+  scene.objects = {welded, unshared};
+  const SceneBvh bvh = build_scene_bvh(scene);
+  const double points[6] = {0.05, 0.2, -0.1, 1.5, 0, 0};
+  std::uint8_t from_welded[2], from_unshared[2];
+  contains(scene, bvh, points, 2, 0, from_welded);
+  contains(scene, bvh, points, 2, 1, from_unshared);
+  EXPECT_EQ(from_welded[0], 1);
+  EXPECT_EQ(from_welded[1], 0);
+  EXPECT_EQ(from_unshared[0], from_welded[0]);
+  EXPECT_EQ(from_unshared[1], from_welded[1]);
 }
 
 // Points within 1e-7 (relative) of a convex polyhedron's faces, edges and vertices,

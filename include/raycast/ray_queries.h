@@ -49,7 +49,8 @@ inline constexpr double contains_direction[3] = {0.4811252243246881, 0.598885075
 // scene.objects[object]: out[k] = 1 when the ray from point k along
 // contains_direction crosses that mesh an odd number of times at t > 0 (exact
 // parity; a point within rounding distance of the surface may go either way).
-// Throws std::invalid_argument when the object is not a closed mesh (is_closed).
+// Throws std::invalid_argument when the object is not a closed mesh (is_closed once
+// its vertices are welded by position: weld_vertices in mesh_info.h).
 void contains(const Scene& scene, const SceneBvh& bvh, const double* points, std::size_t count, int object,
               std::uint8_t* out, const CancelFlag* cancel = nullptr);
 

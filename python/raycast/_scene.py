@@ -319,7 +319,8 @@ class Scene:
         Args:
             points: (..., 3), float64 or float32.
             object: the index of a closed mesh: every edge shared by exactly two triangles
-                that run it in opposite directions.
+                that run it in opposite directions, vertices matched by position (so an STL
+                file, which lists every corner anew, is closed when its surface is).
 
         Returns:
             bool array of the points' leading shape.

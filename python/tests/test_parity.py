@@ -152,3 +152,21 @@ def test_contains_with_rays_aimed_at_vertices():
     truth = np.linalg.norm(from_vertex, axis=1) < 0.9  # well inside the unit icosphere, or well outside it
     clear = (np.linalg.norm(from_vertex, axis=1) < 0.9) | (np.linalg.norm(from_vertex, axis=1) > 1.05)
     np.testing.assert_array_equal(scene.contains(from_vertex[clear], 0), truth[clear])
+
+
+def test_contains_on_an_stl_mesh_agrees_with_parity_along_other_directions(seed_scenes):
+    """The course bunny, as the STL reader gives it (every corner its own vertex), is
+    closed once its vertices are matched by position. For points off the surface the
+    exact parity is the same along any direction, so contains (one fixed direction)
+    must agree with the parity of count_intersections along two others."""
+    rng = np.random.default_rng(9)
+    vertices, faces = raycast.load_mesh(seed_scenes / "data" / "bunny.stl")
+    assert len(vertices) == 3 * len(faces)  # unwelded
+    scene = one_mesh_scene(vertices, faces)
+    low, high = vertices.min(axis=0), vertices.max(axis=0)
+    points = rng.uniform(low, high, (20_000, 3))
+    inside = scene.contains(points, 0)
+    assert 0.05 < inside.mean() < 0.95
+    for direction in ([0.3, -0.9, 0.2], [-0.6, 0.1, -0.75]):
+        parity = scene.count_intersections(points, np.broadcast_to(direction, points.shape)) % 2 == 1
+        np.testing.assert_array_equal(inside, parity)
