@@ -57,20 +57,12 @@ double milliseconds_since(Clock::time_point start) {
   return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
 }
 
-void create_folder(const fs::path& folder) {
-  std::error_code error;
-  fs::create_directories(folder, error);
-  if (error || !fs::is_directory(folder))
-    throw InputError(folder.string(), "", "cannot create the output folder" +
-                                              (error ? " (" + error.message() + ")" : std::string(" (a file is in the way)")));
-}
-
 // Folders made for an orbit's views, removed again (when still empty) unless kept.
 class CreatedFolders {
  public:
   void create(const fs::path& folder) {
     if (!fs::exists(folder)) created_.push_back(folder);
-    create_folder(folder);
+    create_output_folder(folder);
   }
   void keep() { created_.clear(); }
   ~CreatedFolders() {
@@ -118,7 +110,7 @@ int run_render(const RenderParams& params) {
   const std::vector<Camera> views = views_of(scene, camera, overrides);
 
   const fs::path folder = params.output;
-  create_folder(folder);
+  create_output_folder(folder);
 
   // The BVH is built once for every view and repeat.
   double build_ms = 0;

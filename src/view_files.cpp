@@ -42,15 +42,15 @@ nlohmann::ordered_json camera_json(const Camera& camera) {
           {"up", vector(camera.v)}, {"look", vector(-camera.w)}, {"width", camera.width}, {"height", camera.height}};
 }
 
-void create_folder(const fs::path& folder) {
+}  // namespace
+
+void create_output_folder(const fs::path& folder) {
   std::error_code error;
   fs::create_directories(folder, error);
   if (error || !fs::is_directory(folder))
     throw InputError(folder.string(), "", "cannot create the output folder" +
                                               (error ? " (" + error.message() + ")" : std::string(" (a file is in the way)")));
 }
-
-}  // namespace
 
 ViewFormat view_format(const std::string& name) {
   if (name == "png") return ViewFormat::png;
@@ -153,7 +153,7 @@ void add_view_files(AtomicFileGroup& group, const fs::path& folder, const ViewDa
 void write_view(const Scene& scene, const SceneBvh* bvh, const Camera& camera, const ViewSettings& settings,
                 const fs::path& folder) {
   const ViewData data = compute_view(scene, bvh, camera, settings);
-  create_folder(folder);
+  create_output_folder(folder);
   AtomicFileGroup group;
   add_view_files(group, folder, data, settings);
   group.commit();

@@ -62,6 +62,10 @@ ViewData compute_view(const Scene& scene, const SceneBvh* bvh, const Camera& cam
 void add_view_files(AtomicFileGroup& group, const std::filesystem::path& folder, const ViewData& data,
                     const ViewSettings& settings);
 
+// Creates an output folder and its parents; throws InputError naming it when it cannot
+// be made (or a file is in the way).
+void create_output_folder(const std::filesystem::path& folder);
+
 // Computes one view and writes its files into folder (created if missing), all or none.
 void write_view(const Scene& scene, const SceneBvh* bvh, const Camera& camera, const ViewSettings& settings,
                 const std::filesystem::path& folder);

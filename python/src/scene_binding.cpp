@@ -84,6 +84,19 @@ raycast::Accelerator accelerator_of(const std::string& name) {
   throw std::invalid_argument("accelerator: expected 'bvh' or 'exhaustive', got '" + name + "'");
 }
 
+// A query with one value of type T per ray (occluded, count_intersections): the batch
+// checked, then query(bvh, batch, out, cancel) run without the GIL.
+template <typename T, typename Query>
+nb::ndarray<nb::numpy, T> per_ray_query(SceneHandle& h, const raycast::RayBatch& batch, int threads, Query query) {
+  auto [out, array] = empty_array<T>({batch.count});
+  run_query(threads, batch.count >= large_batch, [&](const raycast::CancelFlag* cancel) {
+    std::shared_lock lock(h.objects_lock);
+    raycast::check_ray_batch(batch);
+    query(h.current_bvh(), batch, out, cancel);
+  });
+  return array;
+}
+
 int add_object(SceneHandle& handle, raycast::Object object) {
   std::unique_lock lock(handle.objects_lock);
   if (handle.scene.objects.size() >= static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max()))
@@ -216,28 +229,16 @@ void bind_scene(nb::module_& m) {
       .def("occluded",
            [](SceneHandle& h, const RowsView& origins, const RowsView& directions, const ValuesView& t_min,
               const ValuesView& t_max, int threads) {
-             const raycast::RayBatch batch = batch_of(origins, directions, t_min, t_max);
-             auto [out, array] = empty_array<std::uint8_t>({batch.count});
-             run_query(threads, batch.count >= large_batch, [&](const raycast::CancelFlag* cancel) {
-               std::shared_lock lock(h.objects_lock);
-               raycast::check_ray_batch(batch);
-               raycast::occluded(h.current_bvh(), batch, out, cancel);
-             });
-             return array;
+             return per_ray_query<std::uint8_t>(h, batch_of(origins, directions, t_min, t_max), threads,
+                                                [](const auto&... arguments) { raycast::occluded(arguments...); });
            },
            "origins"_a, "directions"_a, "t_min"_a, "t_max"_a, "threads"_a = 0,
            "Any hit within [t_min, t_max] of (n, 3) rays: uint8 0 / 1 (see raycast.Scene.occluded).")
       .def("count_intersections",
            [](SceneHandle& h, const RowsView& origins, const RowsView& directions, const ValuesView& t_min,
               const ValuesView& t_max, int threads) {
-             const raycast::RayBatch batch = batch_of(origins, directions, t_min, t_max);
-             auto [out, array] = empty_array<std::int32_t>({batch.count});
-             run_query(threads, batch.count >= large_batch, [&](const raycast::CancelFlag* cancel) {
-               std::shared_lock lock(h.objects_lock);
-               raycast::check_ray_batch(batch);
-               raycast::count_intersections(h.current_bvh(), batch, out, cancel);
-             });
-             return array;
+             return per_ray_query<std::int32_t>(h, batch_of(origins, directions, t_min, t_max), threads,
+                                                [](const auto&... arguments) { raycast::count_intersections(arguments...); });
            },
            "origins"_a, "directions"_a, "t_min"_a, "t_max"_a, "threads"_a = 0,
            "Crossings within [t_min, t_max] of (n, 3) rays, exact parity (see raycast.Scene.count_intersections).")
