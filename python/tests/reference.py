@@ -29,7 +29,7 @@ def _triangles_first_hit(o, d, a, b, c, t_min):
             q = np.cross(s, e1)
             v = np.einsum("ij,ij->i", d, q) * inv
             t = (q @ e2) * inv
-        inside = (det != 0) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t >= t_min)
+            inside = (det != 0) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t >= t_min)
         nearer = inside & (t < best_t)  # strictly: the earlier triangle keeps a tie
         best_t[nearer] = t[nearer]
         best_k[nearer] = k
