@@ -50,46 +50,12 @@ namespace raycast {
 namespace {
 
 using detail::BoxRay;
+using detail::direction_is_sound;
+using detail::make_origin_brackets;
+using detail::origin_is_sound;
 using detail::Search;
 using detail::traversal_slack;
 using detail::TriangleRay;
-
-bool all_finite(const Eigen::Vector3d& v) {
-  return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]);
-}
-
-// Whether the float traversal is sound for rays from this origin, whatever their
-// direction (the origin's half of the conditions in the comment at the top).
-bool origin_is_sound(const SceneBvh& bvh, const Eigen::Vector3d& origin) {
-  if (!all_finite(origin)) return false;
-  const double extent = bvh.extent;
-  if (!(extent >= 0x1p-60 && extent <= 0x1p60)) return false;
-  const double origin_size = origin.cwiseAbs().maxCoeff();
-  if (origin_size > 0x1p20 * extent) return false;
-  if (bvh.min_sphere_radius > 0) {
-    const double reach = origin_size + extent;
-    if (3 * reach * reach > 0x1p32 * extent * bvh.min_sphere_radius) return false;
-  }
-  return true;
-}
-
-// The direction's half: with a sound origin, whether the float traversal is sound for this ray.
-bool direction_is_sound(const Ray& ray, double min_t, double largest) {
-  if (!all_finite(ray.direction)) return false;
-  if (!(min_t >= 0) || !(min_t <= 0x1p1000)) return false;
-  return largest >= 0x1p-1000 && largest <= 0x1p1000;
-}
-
-// Floats strictly below and above each coordinate of a finite origin: the slab
-// bounds that can only widen a slab, whichever way a ray goes.
-void make_origin_brackets(const Eigen::Vector3d& origin, float* below, float* above) {
-  for (int axis = 0; axis < 3; ++axis) {
-    const double o = origin[axis];
-    const float nearest = static_cast<float>(o);
-    below[axis] = detail::next_float_down(static_cast<double>(nearest) < o ? nearest : detail::next_float_down(nearest));
-    above[axis] = detail::next_float_up(static_cast<double>(nearest) > o ? nearest : detail::next_float_up(nearest));
-  }
-}
 
 using detail::TraversalKernel;
 

@@ -181,6 +181,41 @@ inline void prefetch_child(const BvhNode* nodes, const BvhPacket* packets, std::
   for (std::size_t offset = 0; offset < bytes; offset += 64) __builtin_prefetch(first + offset);
 }
 
+// Whether the float walk can vouch for rays from this origin, whatever their direction
+// (the origin's half of the conditions at the top of bvh_traverse.cpp): finite, not too
+// far from the scene for the box pad and the spheres' error.
+inline bool origin_is_sound(const SceneBvh& bvh, const Eigen::Vector3d& origin) {
+  if (!origin.allFinite()) return false;
+  const double extent = bvh.extent;
+  if (!(extent >= 0x1p-60 && extent <= 0x1p60)) return false;
+  const double origin_size = origin.cwiseAbs().maxCoeff();
+  if (origin_size > 0x1p20 * extent) return false;
+  if (bvh.min_sphere_radius > 0) {
+    const double reach = origin_size + extent;
+    if (3 * reach * reach > 0x1p32 * extent * bvh.min_sphere_radius) return false;
+  }
+  return true;
+}
+
+// The direction's half: with a sound origin, whether the float walk can vouch for this
+// ray (largest: its largest direction component in magnitude).
+inline bool direction_is_sound(const Ray& ray, double min_t, double largest) {
+  if (!ray.direction.allFinite()) return false;
+  if (!(min_t >= 0) || !(min_t <= 0x1p1000)) return false;
+  return largest >= 0x1p-1000 && largest <= 0x1p1000;
+}
+
+// Floats strictly below and above each coordinate of a finite origin: the slab
+// bounds that can only widen a slab, whichever way a ray goes.
+inline void make_origin_brackets(const Eigen::Vector3d& origin, float* below, float* above) {
+  for (int axis = 0; axis < 3; ++axis) {
+    const double o = origin[axis];
+    const float nearest = static_cast<float>(o);
+    below[axis] = next_float_down(static_cast<double>(nearest) < o ? nearest : next_float_down(nearest));
+    above[axis] = next_float_up(static_cast<double>(nearest) > o ? nearest : next_float_up(nearest));
+  }
+}
+
 // The numbers of rays a bundle traces together: four (2 x 2 pixels) or sixteen (4 x 4).
 inline constexpr int small_bundle = 4;
 inline constexpr int large_bundle = 16;

@@ -23,38 +23,13 @@ namespace raycast::detail {
 
 namespace {
 
-// Whether the float walk is sound for this ray: bvh_traverse.cpp's origin and
-// direction conditions (finite data, origin not too far for the box pad and the
-// sphere error, min_t and the direction's size within the exponent range).
-// On success, exponent is the ray's box-space exponent.
+// Whether the float walk is sound for this ray: the first-hit walk's own origin and
+// direction conditions. On success, exponent is the ray's box-space exponent.
 inline bool walk_is_sound(const SceneBvh& bvh, const Ray& ray, double t_min, int& exponent) {
-  const Eigen::Vector3d& o = ray.origin;
-  const Eigen::Vector3d& d = ray.direction;
-  if (!o.allFinite() || !d.allFinite()) return false;
-  const double extent = bvh.extent;
-  if (!(extent >= 0x1p-60 && extent <= 0x1p60)) return false;
-  const double origin_size = o.cwiseAbs().maxCoeff();
-  if (origin_size > 0x1p20 * extent) return false;
-  if (bvh.min_sphere_radius > 0) {
-    const double reach = origin_size + extent;
-    if (3 * reach * reach > 0x1p32 * extent * bvh.min_sphere_radius) return false;
-  }
-  if (!(t_min >= 0) || !(t_min <= 0x1p1000)) return false;
-  const double largest = d.cwiseAbs().maxCoeff();
-  if (!(largest >= 0x1p-1000 && largest <= 0x1p1000)) return false;
+  const double largest = ray.direction.cwiseAbs().maxCoeff();
+  if (!origin_is_sound(bvh, ray.origin) || !direction_is_sound(ray, t_min, largest)) return false;
   exponent = box_exponent(largest);
   return true;
-}
-
-// Floats strictly below and above each coordinate of a finite origin (the slab
-// bounds that can only widen a slab, whichever way the ray goes).
-inline void bracket_origin(const Eigen::Vector3d& origin, float* below, float* above) {
-  for (int axis = 0; axis < 3; ++axis) {
-    const double o = origin[axis];
-    const float nearest = static_cast<float>(o);
-    below[axis] = next_float_down(static_cast<double>(nearest) < o ? nearest : next_float_down(nearest));
-    above[axis] = next_float_up(static_cast<double>(nearest) > o ? nearest : next_float_up(nearest));
-  }
 }
 
 // The live children of a node: those whose slab interval meets [min threshold, max
@@ -88,7 +63,7 @@ inline bool walk_all(const SceneBvh& bvh, const Ray& ray, double t_min, double t
     return visit(bvh.packets.data(), static_cast<std::uint32_t>(bvh.packets.size()));
   BoxRay box_ray;
   float below[3], above[3];
-  bracket_origin(ray.origin, below, above);
+  make_origin_brackets(ray.origin, below, above);
   make_box_ray(ray, below, above, t_min, exponent, box_ray);
   // t_max in box space, rounded up with the slack, as offer() rounds a best hit.
   const float max_threshold = round_up_to_float(t_max * (power_of_two(exponent) * (1 + 2 * traversal_slack)));
