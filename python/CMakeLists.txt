@@ -11,7 +11,8 @@ nanobind_add_module(raycast_python_module NB_STATIC
   src/camera_binding.cpp
   src/view_binding.cpp
   src/run_query.cpp
-  src/checks.cpp)
+  src/checks.cpp
+  src/output_cache.cpp)
 set_target_properties(raycast_python_module PROPERTIES OUTPUT_NAME _core)
 target_compile_options(raycast_python_module PRIVATE ${RAYCAST_COMPILE_OPTIONS})
 target_link_libraries(raycast_python_module PRIVATE raycast TBB::tbb)

@@ -6,6 +6,7 @@
 #include "bindings.h"
 #include "raycast/error.h"
 #include "raycast/version.h"
+#include "output_cache.h"
 #include "run_query.h"
 
 namespace nb = nanobind;
@@ -22,6 +23,15 @@ NB_MODULE(_core, m) {
         "Sets the number of threads of calls that name none (0: every core).");
   m.def("get_threads", &raycast_python::default_threads,
         "The number of threads of calls that name none (0: every core).");
+
+  m.def("set_output_cache_limit", &raycast_python::set_output_cache_limit, "bytes"_a,
+        "Sets how many bytes of freed output arrays are kept for the next calls to reuse "
+        "(default 512 MiB; 0 keeps none). Fresh pages cost the kernel about 0.5 ms per megabyte "
+        "to fault in, more than casting a million rays into a simple scene.");
+  m.def("get_output_cache_limit", &raycast_python::output_cache_limit,
+        "The most bytes of freed output arrays kept for reuse (see set_output_cache_limit).");
+  m.def("output_cache_bytes", &raycast_python::output_cache_bytes,
+        "The bytes of freed output arrays held for reuse now.");
 
   raycast_python::bind_camera(m);
   raycast_python::bind_scene(m);

@@ -23,6 +23,7 @@
 #include "raycast/ray_queries.h"
 #include "raycast/render.h"
 #include "raycast/scene_io.h"
+#include "output_cache.h"
 #include "run_query.h"
 #include "scene_handle.h"
 
@@ -73,8 +74,8 @@ template <typename T>
 std::pair<T*, nb::ndarray<nb::numpy, T>> empty_array(std::initializer_list<std::size_t> shape) {
   std::size_t size = 1;
   for (std::size_t extent : shape) size *= extent;
-  T* data = new T[size];
-  nb::capsule release(data, [](void* p) noexcept { delete[] static_cast<T*>(p); });
+  T* data = static_cast<T*>(allocate_output(size * sizeof(T)));
+  nb::capsule release(data, [](void* p) noexcept { release_output(p); });
   return {data, nb::ndarray<nb::numpy, T>(data, shape, release)};
 }
 
