@@ -1,8 +1,11 @@
 // The binary tree of the build: binned SAH (I. Wald, "On fast Construction of
 // SAH-based Bounding Volume Hierarchies", 2007), built in parallel with oneTBB.
 
+#include <immintrin.h>
+
 #include <algorithm>
 #include <array>
+#include <cstddef>
 #include <atomic>
 #include <memory>
 #include <vector>
@@ -18,6 +21,10 @@ namespace raycast::detail {
 namespace {
 
 constexpr int bin_count = 32;
+// Bins for a node of n primitives: 32 for big nodes, fewer for small ones, where
+// setting up and sweeping 32 bins per axis costs more than binning the primitives
+// (most of the build's splits are of small nodes).
+constexpr int bins_for(int n) { return std::clamp(n / 2, 4, bin_count); }
 constexpr int max_leaf_size = 8;
 // Below this many primitives a subtree is built by one task, with its own stack.
 constexpr int serial_threshold = 4096;
@@ -26,14 +33,48 @@ constexpr int parallel_binning_threshold = 65536;
 // SAH costs relative to one exact 4-wide packet test.
 constexpr float traversal_cost = 2.0f;
 
+// A box as two SSE registers (the fourth lane is unused): the binning loop grows
+// three bins per primitive, and one min and one max per bin beat six scalar ones.
+struct WideBox {
+  __m128 lower, upper;  // left unset, so that unused bins cost nothing: start from empty()
+
+  static WideBox empty() { return {_mm_set1_ps(build_infinity), _mm_set1_ps(-build_infinity)}; }
+
+  void grow(__m128 other_lower, __m128 other_upper) {
+    lower = _mm_min_ps(lower, other_lower);
+    upper = _mm_max_ps(upper, other_upper);
+  }
+  void grow(const WideBox& other) { grow(other.lower, other.upper); }
+  Box box() const {
+    alignas(16) float low[4], high[4];
+    _mm_store_ps(low, lower), _mm_store_ps(high, upper);
+    Box b;
+    for (int k = 0; k < 3; ++k) b.lower[k] = low[k], b.upper[k] = high[k];
+    return b;
+  }
+};
+
+// A reference's box corners as registers (PrimitiveRef is lower[3], upper[3], then
+// two ints: the loads read one int past each corner, in the fourth lane).
+static_assert(sizeof(PrimitiveRef) == 32 && offsetof(PrimitiveRef, box) == 0);
+inline __m128 ref_lower(const PrimitiveRef& ref) { return _mm_loadu_ps(ref.box.lower.data()); }
+inline __m128 ref_upper(const PrimitiveRef& ref) { return _mm_loadu_ps(ref.box.upper.data()); }
+
 // Per-bin statistics of a binning pass over one axis set.
+// Only the first `used` bins of each axis are set up and read.
 struct Bins {
-  std::array<std::array<Box, bin_count>, 3> boxes;
-  std::array<std::array<int, bin_count>, 3> counts{};
+  int used;
+  std::array<std::array<WideBox, bin_count>, 3> boxes;
+  std::array<std::array<int, bin_count>, 3> counts;
+
+  explicit Bins(int used_bins) : used(used_bins) {
+    for (int axis = 0; axis < 3; ++axis)
+      for (int b = 0; b < used; ++b) boxes[axis][b] = WideBox::empty(), counts[axis][b] = 0;
+  }
 
   void merge(const Bins& other) {
     for (int axis = 0; axis < 3; ++axis)
-      for (int b = 0; b < bin_count; ++b) {
+      for (int b = 0; b < used; ++b) {
         boxes[axis][b].grow(other.boxes[axis][b]);
         counts[axis][b] += other.counts[axis][b];
       }
@@ -43,9 +84,16 @@ struct Bins {
 // Maps a centroid coordinate to its bin along one axis.
 struct BinMapping {
   std::array<float, 3> origin, scale;
-  int bin(const std::array<float, 3>& centroid, int axis) const {
-    const int b = static_cast<int>((centroid[axis] - origin[axis]) * scale[axis]);
-    return std::clamp(b, 0, bin_count - 1);
+  int bins;  // per axis
+  // The bins of a reference along all three axes at once (SSE2), clamped in float
+  // before truncation. The binning and the partition both use this, so they agree.
+  void bins_of(const PrimitiveRef& ref, int out[4]) const {
+    const __m128 centroid = _mm_mul_ps(_mm_set1_ps(0.5f), _mm_add_ps(ref_lower(ref), ref_upper(ref)));
+    __m128 scaled = _mm_mul_ps(_mm_sub_ps(centroid, _mm_setr_ps(origin[0], origin[1], origin[2], 0)),
+                               _mm_setr_ps(scale[0], scale[1], scale[2], 0));
+    // max(x, 0) gives 0 for NaN too; bins - 1 truncates to the last bin.
+    scaled = _mm_min_ps(_mm_max_ps(scaled, _mm_setzero_ps()), _mm_set1_ps(static_cast<float>(bins - 1)));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(out), _mm_cvttps_epi32(scaled));
   }
 };
 
@@ -97,21 +145,23 @@ class BinaryBuilder {
   Bins bin_range(int begin, int end, const BinMapping& mapping) const {
     auto bin_block = [&](int from, int to, Bins& bins) {
       for (int k = from; k < to; ++k) {
-        const auto centroid = refs_[k].centroid();
+        const PrimitiveRef& ref = refs_[k];
+        const __m128 lower = ref_lower(ref), upper = ref_upper(ref);
+        int b[4];
+        mapping.bins_of(ref, b);
         for (int axis = 0; axis < 3; ++axis) {
-          const int b = mapping.bin(centroid, axis);
-          bins.boxes[axis][b].grow(refs_[k].box);
-          ++bins.counts[axis][b];
+          bins.boxes[axis][b[axis]].grow(lower, upper);
+          ++bins.counts[axis][b[axis]];
         }
       }
     };
     if (end - begin < parallel_binning_threshold) {
-      Bins bins;
+      Bins bins(mapping.bins);
       bin_block(begin, end, bins);
       return bins;
     }
     return tbb::parallel_reduce(
-        tbb::blocked_range<int>(begin, end, 8192), Bins{},
+        tbb::blocked_range<int>(begin, end, 8192), Bins(mapping.bins),
         [&](const tbb::blocked_range<int>& range, Bins bins) {
           bin_block(range.begin(), range.end(), bins);
           return bins;
@@ -135,11 +185,12 @@ class BinaryBuilder {
 
     // Find the cheapest binned split over the axes where the centroids spread.
     BinMapping mapping;
+    mapping.bins = bins_for(count);
     bool any_axis = false;
     for (int axis = 0; axis < 3; ++axis) {
       const float extent = work.centroids.upper[axis] - work.centroids.lower[axis];
       mapping.origin[axis] = work.centroids.lower[axis];
-      mapping.scale[axis] = extent > 0 ? bin_count * (1 - 1e-6f) / extent : 0;
+      mapping.scale[axis] = extent > 0 ? static_cast<float>(mapping.bins) * (1 - 1e-6f) / extent : 0;
       any_axis = any_axis || extent > 0;
     }
     int best_axis = -1, best_bin = 0;
@@ -150,20 +201,20 @@ class BinaryBuilder {
         if (mapping.scale[axis] == 0) continue;
         // Sweep from the right, then from the left: cost of splitting before bin b.
         std::array<float, bin_count> right_cost{};
-        Box right;
+        WideBox right = WideBox::empty();
         int right_count = 0;
-        for (int b = bin_count - 1; b > 0; --b) {
+        for (int b = mapping.bins - 1; b > 0; --b) {
           right.grow(bins.boxes[axis][b]);
           right_count += bins.counts[axis][b];
-          right_cost[b] = right.half_area() * packet_cost(right_count);
+          right_cost[b] = right.box().half_area() * packet_cost(right_count);
         }
-        Box left;
+        WideBox left = WideBox::empty();
         int left_count = 0;
-        for (int b = 1; b < bin_count; ++b) {
+        for (int b = 1; b < mapping.bins; ++b) {
           left.grow(bins.boxes[axis][b - 1]);
           left_count += bins.counts[axis][b - 1];
           if (left_count == 0 || left_count == count) continue;
-          const float cost = left.half_area() * packet_cost(left_count) + right_cost[b];
+          const float cost = left.box().half_area() * packet_cost(left_count) + right_cost[b];
           if (cost < best_cost) best_cost = cost, best_axis = axis, best_bin = b;
         }
       }
@@ -174,17 +225,36 @@ class BinaryBuilder {
     const float split_cost = area > 0 ? traversal_cost + best_cost / area : build_infinity;
     if (count <= max_leaf_size && (best_axis < 0 || leaf_cost <= split_cost)) return make_leaf();
 
+    // Partition the references and grow the two sides' boxes and centroid boxes in
+    // the same pass (the children need them, and a second pass costs as much again).
+    WideBox sides[2] = {WideBox::empty(), WideBox::empty()};
+    WideBox centroid_sides[2] = {WideBox::empty(), WideBox::empty()};
+    const auto take = [&](const PrimitiveRef& ref, int side) {
+      const __m128 lower = ref_lower(ref), upper = ref_upper(ref);
+      sides[side].grow(lower, upper);
+      const __m128 centroid = _mm_mul_ps(_mm_set1_ps(0.5f), _mm_add_ps(lower, upper));
+      centroid_sides[side].grow(centroid, centroid);
+    };
     int middle;
     if (best_axis >= 0) {
-      auto* first = refs_.data() + work.begin;
-      auto* last = refs_.data() + work.end;
-      middle = static_cast<int>(
-          std::partition(first, last, [&](const PrimitiveRef& ref) { return mapping.bin(ref.centroid(), best_axis) < best_bin; }) -
-          refs_.data());
+      const auto goes_left = [&](const PrimitiveRef& ref) {
+        int b[4];
+        mapping.bins_of(ref, b);
+        return b[best_axis] < best_bin;
+      };
+      int i = work.begin, j = work.end - 1;
+      while (true) {
+        while (i <= j && goes_left(refs_[i])) take(refs_[i++], 0);
+        while (i <= j && !goes_left(refs_[j])) take(refs_[j--], 1);
+        if (i > j) break;
+        std::swap(refs_[i], refs_[j]);  // now both are on their sides: the loops take them
+      }
+      middle = i;
     } else {
       // Every centroid is the same point (duplicates): halve by index, which
       // keeps the tree balanced however many copies there are.
       middle = work.begin + count / 2;
+      for (int k = work.begin; k < work.end; ++k) take(refs_[k], k < middle ? 0 : 1);
     }
 
     const int left_node = next_node_.fetch_add(2);
@@ -192,11 +262,8 @@ class BinaryBuilder {
     node.right = left_node + 1;
     const int ranges[2][2] = {{work.begin, middle}, {middle, work.end}};
     for (int side = 0; side < 2; ++side) {
-      Box box, centroids;
-      for (int k = ranges[side][0]; k < ranges[side][1]; ++k)
-        box.grow(refs_[k].box), centroids.grow(refs_[k].centroid());
-      std::construct_at(nodes_.get() + left_node + side)->box = box;
-      children[side] = {left_node + side, ranges[side][0], ranges[side][1], centroids};
+      std::construct_at(nodes_.get() + left_node + side)->box = sides[side].box();
+      children[side] = {left_node + side, ranges[side][0], ranges[side][1], centroid_sides[side].box()};
     }
     return true;
   }
