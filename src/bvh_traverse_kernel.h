@@ -111,6 +111,21 @@ class TraversalStack {
   Entry* data_ = local_;
 };
 
+// Asks the memory system early for a child that a walk will open (or drop): the
+// wait for a node or leaf that is not cached, not the tests, limits big meshes.
+inline void prefetch_child(const BvhNode* nodes, const BvhPacket* packets, std::int32_t child, std::uint32_t count) {
+  const char* first;
+  std::size_t bytes;
+  if (count == 0) {
+    first = reinterpret_cast<const char*>(nodes + child);
+    bytes = sizeof(BvhNode);
+  } else {
+    first = reinterpret_cast<const char*>(packets + child);
+    bytes = sizeof(BvhPacket) * (count & ~leaf_has_spheres);
+  }
+  for (std::size_t offset = 0; offset < bytes; offset += 64) __builtin_prefetch(first + offset);
+}
+
 // Ordered depth-first traversal. BoxTest(node, best_threshold, entries) returns the
 // bit mask of live children and writes their entry t; LeafTest(first, count) tests
 // a leaf's packets. Live children are visited nearest first; a waiting child is
@@ -126,6 +141,9 @@ inline void traverse_with(const SceneBvh& bvh, Search& search, const BoxTest& bo
   std::int32_t node = 0;
   while (true) {
     alignas(32) float entries[bvh_width];
+    // The children's line is read only after the box test: ask for it now, so that a
+    // node not yet cached costs one wait rather than two in a row.
+    __builtin_prefetch(nodes[node].child);
     unsigned mask = box_test(nodes[node], search.best_threshold, entries);
     const BvhNode& current = nodes[node];
     StackEntry next{0, 0, 0};
@@ -147,6 +165,8 @@ inline void traverse_with(const SceneBvh& bvh, Search& search, const BoxTest& bo
             --k;
           }
           stack[k] = {current.child[slot], current.count[slot], entry};
+          // A waiting sibling is often opened (or its leaf tested) soon: fetch it meanwhile.
+          prefetch_child(nodes, packets, current.child[slot], current.count[slot]);
         }
         next = stack[--size];
       }
@@ -166,20 +186,6 @@ inline void traverse_with(const SceneBvh& bvh, Search& search, const BoxTest& bo
   }
 }
 
-// Asks the memory system early for a child that a walk will open (or drop): the
-// wait for a node or leaf that is not cached, not the tests, limits big meshes.
-inline void prefetch_child(const BvhNode* nodes, const BvhPacket* packets, std::int32_t child, std::uint32_t count) {
-  const char* first;
-  std::size_t bytes;
-  if (count == 0) {
-    first = reinterpret_cast<const char*>(nodes + child);
-    bytes = sizeof(BvhNode);
-  } else {
-    first = reinterpret_cast<const char*>(packets + child);
-    bytes = sizeof(BvhPacket) * (count & ~leaf_has_spheres);
-  }
-  for (std::size_t offset = 0; offset < bytes; offset += 64) __builtin_prefetch(first + offset);
-}
 
 // Whether the float walk can vouch for rays from this origin, whatever their direction
 // (the origin's half of the conditions at the top of bvh_traverse.cpp): finite, not too
