@@ -286,10 +286,12 @@ void trace_large_bundle(const SceneBvh& bvh, const BvhOrigin& origin, const Ray*
 #ifdef RAYCAST_HAVE_SIMD_KERNELS
   TriangleRay triangle_rays[16];
   BoxRay box_rays[16];
-  if (chosen_kernel() == TraversalKernel::avx2 && all_start_at(rays, 16, origin.origin) &&
-      detail::prepare_shared_origin_bundle_avx2(bvh, origin, 16, rays, min_t, triangle_rays, searches, box_rays)) {
-    detail::traverse_bundle_avx2(bvh, 16, rays, triangle_rays, min_t, searches, box_rays);
-    return;
+  if (chosen_kernel() == TraversalKernel::avx2 && all_start_at(rays, 16, origin.origin)) {
+    if (detail::trace_large_shared_origin_bundle_avx2(bvh, origin, rays, min_t, searches)) return;
+    if (detail::prepare_shared_origin_bundle_avx2(bvh, origin, 16, rays, min_t, triangle_rays, searches, box_rays)) {
+      detail::traverse_bundle_avx2(bvh, 16, rays, triangle_rays, min_t, searches, box_rays);
+      return;
+    }
   }
 #endif
   for (int first = 0; first < 16; first += 4)

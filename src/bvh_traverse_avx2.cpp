@@ -160,9 +160,20 @@ namespace {
 // The number of rays set up side by side (the double lanes of an AVX2 register).
 constexpr int lanes = 4;
 
-// prepare_shared_origin_bundle_avx2 for four of its rays.
-bool prepare_four(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays, double min_t,
-                  TriangleRay* triangle_rays, Search* searches, BoxRay* box_rays) {
+// What prepare_four_rays leaves for the box tests of four rays: the box-space
+// directions and their reciprocals (lane r for ray r), the box exponents, and the
+// triangle tests' axis choice as bit masks (bit r for ray r).
+struct FourBoxRays {
+  __m256d scaled[3], reciprocal[3];
+  int exponents[lanes];
+  int y_bits, z_bits, swap_bits;
+};
+
+// prepare_shared_origin_bundle_avx2 for four of its rays, but for their box rays:
+// the triangle rays and searches (planes offered) are finished, the box tests'
+// values left in `box` for the caller to lay out.
+bool prepare_four_rays(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays, double min_t,
+                       TriangleRay* triangle_rays, Search* searches, FourBoxRays& box) {
   // The four rays' direction components side by side, lane r for ray r.
   const __m256d dx = _mm256_setr_pd(rays[0].direction[0], rays[1].direction[0], rays[2].direction[0], rays[3].direction[0]);
   const __m256d dy = _mm256_setr_pd(rays[0].direction[1], rays[1].direction[1], rays[2].direction[1], rays[3].direction[1]);
@@ -189,6 +200,7 @@ bool prepare_four(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays,
   const __m256d d_kx = _mm256_blendv_pd(first, second, swap), d_ky = _mm256_blendv_pd(second, first, swap);
   const int y_bits = _mm256_movemask_pd(y_over_x), z_bits = _mm256_movemask_pd(z_largest);
   const int swap_bits = _mm256_movemask_pd(swap);
+  box.y_bits = y_bits, box.z_bits = z_bits, box.swap_bits = swap_bits;
   for (int r = 0; r < lanes; ++r) {
     TriangleRay& triangle_ray = triangle_rays[r];
     for (int k = 0; k < 3; ++k) triangle_ray.origin[k] = rays[r].origin[k];
@@ -206,13 +218,9 @@ bool prepare_four(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays,
   const __m256i exponent_bits = _mm256_and_si256(_mm256_castpd_si256(largest), _mm256_set1_epi64x(0x7ffLL << 52));
   const __m256d unit = _mm256_castsi256_pd(_mm256_sub_epi64(_mm256_set1_epi64x(2046LL << 52), exponent_bits));
   const __m256d one = _mm256_set1_pd(1.0);
-  const __m256d scaled[3] = {_mm256_mul_pd(dx, unit), _mm256_mul_pd(dy, unit), _mm256_mul_pd(dz, unit)};
-  alignas(32) double scaled_of[3][lanes], reciprocal_of[3][lanes];
-  for (int axis = 0; axis < 3; ++axis) {
-    _mm256_store_pd(scaled_of[axis], scaled[axis]);
-    _mm256_store_pd(reciprocal_of[axis], _mm256_div_pd(one, scaled[axis]));
-  }
-  int exponents[lanes];
+  box.scaled[0] = _mm256_mul_pd(dx, unit), box.scaled[1] = _mm256_mul_pd(dy, unit), box.scaled[2] = _mm256_mul_pd(dz, unit);
+  for (int axis = 0; axis < 3; ++axis) box.reciprocal[axis] = _mm256_div_pd(one, box.scaled[axis]);
+  int* exponents = box.exponents;
   for (int r = 0; r < lanes; ++r) exponents[r] = box_exponent(largest_of[r]);
 
   // The planes: intersect_plane's denominator (Eigen's dot: (x nx + y ny) + z nz), its
@@ -247,9 +255,24 @@ bool prepare_four(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays,
     search.best_threshold = std::numeric_limits<float>::infinity();
     search.threshold_scale = power_of_two(exponents[r]) * (1 + 2 * traversal_slack);
     if (plane_object[r] >= 0) offer(search, plane_t[r], static_cast<int>(plane_object[r]), -1);
+  }
+  return true;
+}
+
+// prepare_shared_origin_bundle_avx2 for four of its rays.
+bool prepare_four(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays, double min_t,
+                  TriangleRay* triangle_rays, Search* searches, BoxRay* box_rays) {
+  FourBoxRays box;
+  if (!prepare_four_rays(bvh, origin, rays, min_t, triangle_rays, searches, box)) return false;
+  alignas(32) double scaled_of[3][lanes], reciprocal_of[3][lanes];
+  for (int axis = 0; axis < 3; ++axis) {
+    _mm256_store_pd(scaled_of[axis], box.scaled[axis]);
+    _mm256_store_pd(reciprocal_of[axis], box.reciprocal[axis]);
+  }
+  for (int r = 0; r < lanes; ++r) {
     const double scaled_r[3] = {scaled_of[0][r], scaled_of[1][r], scaled_of[2][r]};
     const double reciprocal_r[3] = {reciprocal_of[0][r], reciprocal_of[1][r], reciprocal_of[2][r]};
-    make_box_ray_from(scaled_r, reciprocal_r, origin.below, origin.above, min_t, exponents[r], box_rays[r]);
+    make_box_ray_from(scaled_r, reciprocal_r, origin.below, origin.above, min_t, box.exponents[r], box_rays[r]);
   }
   return true;
 }
@@ -287,33 +310,62 @@ struct SharedSlabTest {
   }
 
   SharedSlabTest(const BoxRay* box_rays, int count) {
-    float lowest[3], highest[3], lowest_min = box_rays[0].min_threshold;
     for (int axis = 0; axis < 3; ++axis) {
       near_offset[axis] = box_rays[0].near_offset[axis], far_offset[axis] = box_rays[0].far_offset[axis];
       origin_near[axis] = box_rays[0].origin_near[axis], origin_far[axis] = box_rays[0].origin_far[axis];
-      lowest[axis] = highest[axis] = box_rays[0].inverse[axis];
     }
     alignas(32) float lanes[3][8 * groups], minimum[8 * groups];
     for (int r = 0; r < 8 * groups; ++r) {
       const BoxRay& ray = box_rays[r < count ? r : 0];  // spare lanes copy ray 0 (never active)
-      for (int axis = 0; axis < 3; ++axis) {
-        lanes[axis][r] = ray.inverse[axis];
-        lowest[axis] = std::min(lowest[axis], ray.inverse[axis]);
-        highest[axis] = std::max(highest[axis], ray.inverse[axis]);
-      }
+      for (int axis = 0; axis < 3; ++axis) lanes[axis][r] = ray.inverse[axis];
       minimum[r] = ray.min_threshold;
-      lowest_min = std::min(lowest_min, ray.min_threshold);
     }
+    set_lanes(lanes, minimum);
+  }
+
+  // The same from the rays' values laid out lane by lane (8 groups lanes each, every
+  // lane a ray of the bundle), and the slab choice they all share.
+  SharedSlabTest(const float (&lanes)[3][8 * groups], const float (&minimum)[8 * groups], const BoxRay& shared) {
+    for (int axis = 0; axis < 3; ++axis) {
+      near_offset[axis] = shared.near_offset[axis], far_offset[axis] = shared.far_offset[axis];
+      origin_near[axis] = shared.origin_near[axis], origin_far[axis] = shared.origin_far[axis];
+    }
+    set_lanes(lanes, minimum);
+  }
+
+ private:
+  void set_lanes(const float (&lanes)[3][8 * groups], const float (&minimum)[8 * groups]) {
+    __m256 lowest[3], highest[3], lowest_min = _mm256_load_ps(minimum);
+    for (int axis = 0; axis < 3; ++axis) lowest[axis] = highest[axis] = _mm256_load_ps(lanes[axis]);
     for (int g = 0; g < groups; ++g) {
-      for (int axis = 0; axis < 3; ++axis) inverse[g][axis] = _mm256_load_ps(lanes[axis] + 8 * g);
+      for (int axis = 0; axis < 3; ++axis) {
+        inverse[g][axis] = _mm256_load_ps(lanes[axis] + 8 * g);
+        lowest[axis] = _mm256_min_ps(lowest[axis], inverse[g][axis]);
+        highest[axis] = _mm256_max_ps(highest[axis], inverse[g][axis]);
+      }
       min_threshold[g] = _mm256_load_ps(minimum + 8 * g);
+      lowest_min = _mm256_min_ps(lowest_min, min_threshold[g]);
     }
     for (int axis = 0; axis < 3; ++axis) {
-      lowest_inverse[axis] = _mm256_set1_ps(lowest[axis]);
-      highest_inverse[axis] = _mm256_set1_ps(highest[axis]);
+      lowest_inverse[axis] = broadcast_lowest(lowest[axis]);
+      highest_inverse[axis] = broadcast_highest(highest[axis]);
     }
-    lowest_min_threshold = _mm256_set1_ps(lowest_min);
+    lowest_min_threshold = broadcast_lowest(lowest_min);
   }
+
+  // The least / greatest of eight floats in every lane.
+  static __m256 broadcast_lowest(__m256 x) {
+    x = _mm256_min_ps(x, _mm256_permute2f128_ps(x, x, 1));
+    x = _mm256_min_ps(x, _mm256_shuffle_ps(x, x, _MM_SHUFFLE(1, 0, 3, 2)));
+    return _mm256_min_ps(x, _mm256_shuffle_ps(x, x, _MM_SHUFFLE(2, 3, 0, 1)));
+  }
+  static __m256 broadcast_highest(__m256 x) {
+    x = _mm256_max_ps(x, _mm256_permute2f128_ps(x, x, 1));
+    x = _mm256_max_ps(x, _mm256_shuffle_ps(x, x, _MM_SHUFFLE(1, 0, 3, 2)));
+    return _mm256_max_ps(x, _mm256_shuffle_ps(x, x, _MM_SHUFFLE(2, 3, 0, 1)));
+  }
+
+ public:
 
   // The node's near and far differences per axis (8 children each), and the
   // children some ray may enter: for each ray, entry >= the interval's entry and
@@ -491,23 +543,17 @@ void walk_bundle(const SceneBvh& bvh, const Search* searches, const SharedSlabTe
   }
 }
 
-template <int bundle_size, std::size_t... index>
-void traverse_bundle(const SceneBvh& bvh, const Ray* rays, const TriangleRay* triangle_rays, double min_t,
-                     Search* searches, const BoxRay* box_rays, std::index_sequence<index...>) {
-  const Avx2LeafTest leaf_tests[bundle_size] = {Avx2LeafTest(rays[index], triangle_rays[index], min_t, searches[index])...};
-  // Rays with bitwise the same origin and axis order (neighbouring viewing rays,
-  // none parallel) subtract the same origin coordinate from the same corner
-  // coordinate: the relative corners are the same doubles for all of them.
-  bool shared_corners = true;
-  for (int r = 0; r < bundle_size; ++r) {
-    const TriangleRay& t = triangle_rays[r];
-    shared_corners = shared_corners && !t.parallel && t.kx == triangle_rays[0].kx &&
-                     t.ky == triangle_rays[0].ky && t.kz == triangle_rays[0].kz &&
-                     std::memcmp(t.origin, triangle_rays[0].origin, sizeof t.origin) == 0;
-  }
-  const auto leaf_test = [&](const BvhPacket* first, std::uint32_t count, unsigned active) {
+// The leaf test of a bundle walk: each live ray's exact test of the leaf's packets.
+// When the rays share their origin bitwise and their axis order (shared_corners:
+// neighbouring viewing rays, none parallel), they subtract the same origin coordinate
+// from the same corner coordinate, so the relative corners are computed once per packet.
+template <int bundle_size>
+struct BundleLeafTest {
+  const Avx2LeafTest* leaf_tests;
+  bool shared_corners;
+
+  void operator()(const BvhPacket* first, std::uint32_t count, unsigned active) const {
     if (shared_corners && !(count & leaf_has_spheres)) {
-      // Corners relative to the shared origin once per packet, then each live ray's test.
       for (std::uint32_t k = 0; k < count; ++k) {
         const Avx2LeafTest::RelativePacket q = leaf_tests[0].relative_packet(first[k]);
         for (int r = 0; r < bundle_size; ++r)
@@ -517,7 +563,27 @@ void traverse_bundle(const SceneBvh& bvh, const Ray* rays, const TriangleRay* tr
     }
     for (int r = 0; r < bundle_size; ++r)
       if (active >> r & 1) leaf_tests[r](first, count);
-  };
+  }
+};
+
+template <std::size_t... index>
+std::array<Avx2LeafTest, sizeof...(index)> make_leaf_tests(const Ray* rays, const TriangleRay* triangle_rays, double min_t,
+                                                            Search* searches, std::index_sequence<index...>) {
+  return {Avx2LeafTest(rays[index], triangle_rays[index], min_t, searches[index])...};
+}
+
+template <int bundle_size, std::size_t... index>
+void traverse_bundle(const SceneBvh& bvh, const Ray* rays, const TriangleRay* triangle_rays, double min_t,
+                     Search* searches, const BoxRay* box_rays, std::index_sequence<index...> sequence) {
+  const auto leaf_tests = make_leaf_tests(rays, triangle_rays, min_t, searches, sequence);
+  bool shared_corners = true;
+  for (int r = 0; r < bundle_size; ++r) {
+    const TriangleRay& t = triangle_rays[r];
+    shared_corners = shared_corners && !t.parallel && t.kx == triangle_rays[0].kx &&
+                     t.ky == triangle_rays[0].ky && t.kz == triangle_rays[0].kz &&
+                     std::memcmp(t.origin, triangle_rays[0].origin, sizeof t.origin) == 0;
+  }
+  const BundleLeafTest<bundle_size> leaf_test{leaf_tests.data(), shared_corners};
   using SlabTest = SharedSlabTest<(bundle_size + 7) / 8>;
   if (SlabTest::applies(box_rays, bundle_size)) {
     const SlabTest slab_test(box_rays, bundle_size);
@@ -537,6 +603,48 @@ bool prepare_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin& ori
   for (int first = 0; first < count; first += lanes)
     if (!prepare_four(bvh, origin, rays + first, min_t, triangle_rays + first, searches + first, box_rays + first))
       return false;
+  return true;
+}
+
+bool trace_large_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays, double min_t,
+                                           Search* searches) {
+  if (!origin.sound || bvh.nodes.empty() || !bvh.loose.empty() || !(min_t >= 0) || !(min_t <= 0x1p1000))
+    return false;
+  constexpr int count = large_bundle, groups = large_bundle / 8;
+  TriangleRay triangle_rays[count];
+  // The slab tests' values lane by lane, straight from the side-by-side set-up:
+  // per lane what make_box_ray_from gives the ray (the same conversions).
+  alignas(32) float inverse[3][count], min_threshold[count];
+  int positive_bits[3] = {0, 0, 0}, y_bits = 0, z_bits = 0, swap_bits = 0;
+  const __m256d sign = _mm256_set1_pd(-0.0), zero = _mm256_setzero_pd(), tiny = _mm256_set1_pd(box_zero);
+  for (int first = 0; first < count; first += lanes) {
+    FourBoxRays box;
+    if (!prepare_four_rays(bvh, origin, rays + first, min_t, triangle_rays + first, searches + first, box)) return false;
+    for (int axis = 0; axis < 3; ++axis) {
+      const __m256d d = box.scaled[axis];
+      const __m256d is_zero = _mm256_cmp_pd(_mm256_andnot_pd(sign, d), tiny, _CMP_LT_OQ);
+      const __m256d positive = _mm256_or_pd(is_zero, _mm256_cmp_pd(d, zero, _CMP_GT_OQ));
+      positive_bits[axis] |= _mm256_movemask_pd(positive) << first;
+      // (An all-ones mask is a negative NaN: narrowed to float it keeps the sign bit blendv reads.)
+      const __m128 reciprocal = _mm256_cvtpd_ps(box.reciprocal[axis]);
+      _mm_store_ps(inverse[axis] + first,
+                   _mm_blendv_ps(reciprocal, _mm_set1_ps(0x1p100f), _mm256_cvtpd_ps(is_zero)));
+    }
+    y_bits |= box.y_bits << first, z_bits |= box.z_bits << first, swap_bits |= box.swap_bits << first;
+    for (int r = 0; r < lanes; ++r) min_threshold[first + r] = box_min_threshold(min_t, box.exponents[r]);
+  }
+  constexpr int all = (1 << count) - 1;
+  const auto uniform = [](int bits) { return bits == 0 || bits == all; };
+  if (!uniform(positive_bits[0]) || !uniform(positive_bits[1]) || !uniform(positive_bits[2])) return false;
+  // The slab choice every ray shares: make_box_ray_from's for a direction of these signs.
+  BoxRay shared;
+  const double direction[3] = {positive_bits[0] ? 1.0 : -1.0, positive_bits[1] ? 1.0 : -1.0, positive_bits[2] ? 1.0 : -1.0};
+  make_box_ray_from(direction, direction, origin.below, origin.above, min_t, 0, shared);
+  const SharedSlabTest<groups> slab_test(inverse, min_threshold, shared);
+  const auto leaf_tests = make_leaf_tests(rays, triangle_rays, min_t, searches, std::make_index_sequence<count>());
+  // Every ray starts at the origin bitwise (the caller checked) and none is parallel.
+  const bool shared_corners = uniform(y_bits) && uniform(z_bits) && uniform(swap_bits);
+  walk_bundle<count>(bvh, searches, &slab_test, nullptr, BundleLeafTest<count>{leaf_tests.data(), shared_corners});
   return true;
 }
 

@@ -47,6 +47,13 @@ inline int box_exponent(double largest) {
 // Components of a scaled direction below this are treated as zero by the box test.
 inline constexpr double box_zero = 0x1p-60;
 
+// min_t in the box space of exponent, rounded down with the slack.
+inline float box_min_threshold(double min_t, int exponent) {
+  const double min_box_t = min_t * power_of_two(exponent) * (1 - 2 * traversal_slack);
+  const float min_threshold = static_cast<float>(min_box_t);
+  return static_cast<double>(min_threshold) > min_box_t ? next_float_down(min_threshold) : min_threshold;
+}
+
 // The float box-test form of a ray whose box t is 2^exponent times its exact t, from
 // its scaled direction (direction * 2^-exponent) and the reciprocals of that
 // (1.0 / scaled, computed by the caller: one at a time or side by side).
@@ -64,10 +71,7 @@ inline void make_box_ray_from(const double* scaled, const double* reciprocal, co
     r.near_offset[axis] = positive ? lower : upper;
     r.far_offset[axis] = positive ? upper : lower;
   }
-  const double min_box_t = min_t * power_of_two(exponent) * (1 - 2 * traversal_slack);
-  float min_threshold = static_cast<float>(min_box_t);
-  if (static_cast<double>(min_threshold) > min_box_t) min_threshold = next_float_down(min_threshold);
-  r.min_threshold = min_threshold;
+  r.min_threshold = box_min_threshold(min_t, exponent);
 }
 
 // The same for one ray, with its own divisions.
@@ -240,6 +244,14 @@ void traverse_avx2(const SceneBvh& bvh, const Ray& ray, const TriangleRay& trian
 // the outputs are then unfinished and the general path must redo them.
 bool prepare_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin& origin, int count, const Ray* rays,
                                        double min_t, TriangleRay* triangle_rays, Search* searches, BoxRay* box_rays);
+
+// prepare_shared_origin_bundle_avx2 and traverse_bundle_avx2 for large_bundle rays that
+// start at origin.origin bit for bit, in one: the slab tests are laid out lane by lane
+// straight from the side-by-side set-up, never as per-ray box rays. Returns false,
+// before any walking, when the rays need the general path (as prepare_shared_origin_bundle_avx2)
+// or do not go the same way along every axis; the searches must then be redone.
+bool trace_large_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays, double min_t,
+                                           Search* searches);
 
 // The walk of a bundle of count rays (small_bundle or large_bundle) together, each
 // with its own box tests, thresholds and leaf tests (AVX2 only): every node is
