@@ -54,21 +54,21 @@ namespace {
 
 // The axis order of the test given kz (the direction's largest component): kx and ky
 // follow it cyclically, swapped when d[kz] < 0 (intersect_triangle's rule).
+// (Looked up, not branched on: for random rays the choice is random.)
 inline void set_triangle_axes(TriangleRay& r, int kz, bool negative) {
-  int kx = kz == 2 ? 0 : kz + 1;
-  int ky = kx == 2 ? 0 : kx + 1;
-  if (negative) std::swap(kx, ky);
-  r.kx = kx, r.ky = ky, r.kz = kz;
+  static constexpr int axes[3][2][2] = {{{1, 2}, {2, 1}}, {{2, 0}, {0, 2}}, {{0, 1}, {1, 0}}};  // [kz][negative]: kx, ky
+  r.kx = axes[kz][negative][0], r.ky = axes[kz][negative][1], r.kz = kz;
 }
 
-// The origin and axis order of the test exactly as intersect_triangle chooses them,
-// written in place (building a copy and moving it costs store-forwarding stalls per ray).
+// The origin and axis order of the test exactly as intersect_triangle chooses them
+// (the largest |d[k]|, the first on ties), written in place (building a copy and
+// moving it costs store-forwarding stalls per ray).
 inline void choose_triangle_axes(const Ray& ray, TriangleRay& r) {
   const Eigen::Vector3d& d = ray.direction;
   for (int k = 0; k < 3; ++k) r.origin[k] = ray.origin[k];
-  int kz = 0;
-  if (std::abs(d[1]) > std::abs(d[kz])) kz = 1;
-  if (std::abs(d[2]) > std::abs(d[kz])) kz = 2;
+  const double magnitude[3] = {std::abs(d[0]), std::abs(d[1]), std::abs(d[2])};
+  int kz = magnitude[1] > magnitude[0];
+  kz += (magnitude[2] > magnitude[kz]) * (2 - kz);
   r.parallel = d[kz] == 0;
   set_triangle_axes(r, kz, d[kz] < 0);
 }

@@ -59,17 +59,21 @@ inline float box_min_threshold(double min_t, int exponent) {
 // (1.0 / scaled, computed by the caller: one at a time or side by side).
 inline void make_box_ray_from(const double* scaled, const double* reciprocal, const float* below,
                               const float* above, double min_t, int exponent, BoxRay& r) {
+  // The choices are made by indexing, not by branches: the signs of a random ray's
+  // components are random, and the compiler turns these selects into jumps.
   for (int axis = 0; axis < 3; ++axis) {
     const double d = scaled[axis];
-    const bool zero = std::abs(d) < box_zero;
-    const bool positive = zero || d > 0;
-    r.inverse[axis] = zero ? 0x1p100f : static_cast<float>(reciprocal[axis]);
+    const int zero = std::abs(d) < box_zero;
+    const int positive = zero | (d > 0);
+    const float inverses[2] = {static_cast<float>(reciprocal[axis]), 0x1p100f};
+    r.inverse[axis] = inverses[zero];
     // Lower bound of the entry and upper bound of the exit, whichever way the ray goes.
-    r.origin_near[axis] = positive ? above[axis] : below[axis];
-    r.origin_far[axis] = positive ? below[axis] : above[axis];
-    const int lower = 2 * axis * bvh_width, upper = lower + bvh_width;
-    r.near_offset[axis] = positive ? lower : upper;
-    r.far_offset[axis] = positive ? upper : lower;
+    const float brackets[2] = {below[axis], above[axis]};
+    r.origin_near[axis] = brackets[positive];
+    r.origin_far[axis] = brackets[1 - positive];
+    const int lower = 2 * axis * bvh_width;
+    r.near_offset[axis] = lower + (1 - positive) * bvh_width;
+    r.far_offset[axis] = lower + positive * bvh_width;
   }
   r.min_threshold = box_min_threshold(min_t, exponent);
 }
@@ -215,14 +219,30 @@ inline bool direction_is_sound(const Ray& ray, double min_t, double largest) {
   return largest >= 0x1p-1000 && largest <= 0x1p1000;
 }
 
-// Floats strictly below and above each coordinate of a finite origin: the slab
-// bounds that can only widen a slab, whichever way a ray goes.
+// A float's place in the order of all floats as an integer (-0 and +0 both at 0), and
+// back: the floats k places up or down are that integer plus or minus k, without a
+// branch on the sign (whether a ray's origin coordinate is negative is random).
+// (The map is its own inverse; the sign is a mask, since the compiler makes a jump of
+// a select here.)
+inline std::int32_t flip_negative(std::int32_t x) {
+  const std::int32_t negative = x >> 31;  // all ones when x < 0
+  const std::int32_t flipped = static_cast<std::int32_t>(0x80000000u - static_cast<std::uint32_t>(x));
+  return (x & ~negative) | (flipped & negative);
+}
+inline std::int32_t float_order(float x) { return flip_negative(std::bit_cast<std::int32_t>(x)); }
+inline float float_at_order(std::int32_t order) { return std::bit_cast<float>(flip_negative(order)); }
+
+// Floats strictly below and above each coordinate of a finite origin (|o| < 2^127): the
+// slab bounds that can only widen a slab, whichever way a ray goes. The nearest float,
+// then one float further, or two when the nearest is on the wrong side or equal.
 inline void make_origin_brackets(const Eigen::Vector3d& origin, float* below, float* above) {
   for (int axis = 0; axis < 3; ++axis) {
     const double o = origin[axis];
     const float nearest = static_cast<float>(o);
-    below[axis] = next_float_down(static_cast<double>(nearest) < o ? nearest : next_float_down(nearest));
-    above[axis] = next_float_up(static_cast<double>(nearest) > o ? nearest : next_float_up(nearest));
+    const std::int32_t order = float_order(nearest);
+    const double rounded = static_cast<double>(nearest);
+    below[axis] = float_at_order(order - 1 - static_cast<std::int32_t>(rounded >= o));
+    above[axis] = float_at_order(order + 1 + static_cast<std::int32_t>(rounded <= o));
   }
 }
 

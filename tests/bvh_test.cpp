@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <fstream>
 #include <iterator>
+#include <limits>
 #include <random>
 #include <variant>
 #include <vector>
@@ -179,6 +180,44 @@ TEST(BvhLeaf, TriangleTestIsBitIdenticalToTheReference) {
     }
   }
   EXPECT_GT(hits, 1000);
+}
+
+// The origin brackets against their definition with std::nextafter: the float below
+// (above) the nearest float when that is below (above) the coordinate, else the float
+// one further; signs, zeros, subnormals, exact floats and values between floats. The
+// brackets must be strictly below and above.
+TEST(BvhLeaf, OriginBracketsAreTheNeighbouringFloats) {
+  const auto expected_below = [](double o) {
+    const float nearest = static_cast<float>(o);
+    const float one_down = std::nextafter(nearest, -std::numeric_limits<float>::infinity());
+    return static_cast<double>(nearest) < o ? one_down : std::nextafter(one_down, -std::numeric_limits<float>::infinity());
+  };
+  const auto expected_above = [](double o) {
+    const float nearest = static_cast<float>(o);
+    const float one_up = std::nextafter(nearest, std::numeric_limits<float>::infinity());
+    return static_cast<double>(nearest) > o ? one_up : std::nextafter(one_up, std::numeric_limits<float>::infinity());
+  };
+  std::vector<double> values = {0.0, -0.0, 1.0, -1.0, 0x1p-149, -0x1p-149, 0x1p-126, -0x1p-126, 0x1p-150, -0x1p-150,
+                                1e-300, -1e-300, 3.0e38, -3.0e38, 0.1, -0.1};
+  std::mt19937_64 random(11);
+  std::uniform_real_distribution<double> mantissa(-1, 1);
+  std::uniform_int_distribution<int> exponent(-160, 120);
+  for (int k = 0; k < 200000; ++k) {
+    const double x = std::ldexp(mantissa(random), exponent(random));
+    values.push_back(x);
+    values.push_back(static_cast<double>(static_cast<float>(x)));  // exactly a float
+  }
+  for (const double o : values) {
+    float below[3], above[3];
+    detail::make_origin_brackets(Vector3d(o, -o, o), below, above);
+    // (Compared as values: where the bracket is zero its sign is immaterial to a slab bound.)
+    ASSERT_EQ(below[0], expected_below(o)) << o;
+    ASSERT_EQ(above[0], expected_above(o)) << o;
+    ASSERT_EQ(below[1], expected_below(-o)) << o;
+    ASSERT_EQ(above[1], expected_above(-o)) << o;
+    ASSERT_LT(static_cast<double>(below[0]), o);
+    ASSERT_GT(static_cast<double>(above[0]), o);
+  }
 }
 
 TEST(Bvh, EmptyScenesAndMeshes) {
