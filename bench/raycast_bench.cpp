@@ -38,15 +38,24 @@ long long differing_pixels(const raycast::Image& a, const raycast::Image& b) {
   return count;
 }
 
-// raycast's single-ray walk over every ray, in parallel, into arrays.
+// raycast's single-ray walks over every ray, in parallel, into arrays: the batch form
+// of intersect_scene_bvh, which interleaves the walks of eight rays at a time (each
+// ray still walks alone, with its own box and leaf tests).
 void intersect_raycast(const raycast::SceneBvh& bvh, const RaySet& set, std::vector<int>& objects,
                        std::vector<double>& t) {
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, set.rays.size(), raycast::batch_grain),
                     [&](const tbb::blocked_range<std::size_t>& range) {
-                      for (std::size_t k = range.begin(); k != range.end(); ++k) {
-                        const auto hit = raycast::intersect_scene_bvh(bvh, set.rays[k], 0.0);
-                        objects[k] = hit ? hit->object : -1;
-                        t[k] = hit ? hit->t : 0;
+                      constexpr std::size_t chunk = 64;
+                      const std::vector<double> min_t(chunk, 0.0);
+                      std::vector<std::optional<raycast::PreliminaryHit>> hits(chunk);
+                      for (std::size_t first = range.begin(); first < range.end(); first += chunk) {
+                        const std::size_t n = std::min(chunk, range.end() - first);
+                        raycast::intersect_scene_bvh(bvh, std::span(set.rays).subspan(first, n),
+                                                     std::span(min_t).first(n), std::span(hits).first(n));
+                        for (std::size_t r = 0; r < n; ++r) {
+                          objects[first + r] = hits[r] ? hits[r]->object : -1;
+                          t[first + r] = hits[r] ? hits[r]->t : 0;
+                        }
                       }
                     });
 }
@@ -341,7 +350,7 @@ int main(int argc, char** argv) {
   // Arbitrary rays.
   if (embree && ray_count > 0) {
     std::printf("\n%zu arbitrary rays per scene (origins uniform in the box of the scene's objects, directions uniform "
-                "on the sphere, seed 317, t >= 0): raycast's intersect_scene_bvh against Embree, incoherent context; "
+                "on the sphere, seed 317, t >= 0): raycast's intersect_scene_bvh (batch form: walks of 8 rays interleaved) against Embree, incoherent context; "
                 "ratio = raycast Mrays/s / Embree's best; off = rays whose first object differs from raycast's\n\n",
                 ray_count);
     std::printf("| scene | raycast Mrays/s | Embree rtcIntersect1 Mrays/s | Embree rtcIntersect16 Mrays/s | ratio | "

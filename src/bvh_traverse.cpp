@@ -29,6 +29,7 @@
 // edge functions of the watertight test are rounding noise and may report a
 // "hit" away from the triangle itself.
 
+#include <algorithm>
 #include <array>
 #include <atomic>
 #include <bit>
@@ -233,6 +234,49 @@ std::optional<PreliminaryHit> intersect_scene_bvh(const SceneBvh& bvh, const Ray
   if (prepare_ray(bvh, ray, min_t, triangle_ray, search, box_ray))
     walk(bvh, ray, min_t, triangle_ray, search, box_ray);
   return result_of(search);
+}
+
+void intersect_scene_bvh(const SceneBvh& bvh, std::span<const Ray> rays, std::span<const double> min_t,
+                         std::span<std::optional<PreliminaryHit>> hits) {
+  if (min_t.size() != rays.size() || hits.size() != rays.size())
+    throw std::invalid_argument("intersect_scene_bvh: rays, min_t and hits differ in size");
+  // Interleaving pays where walks wait for memory: trees bigger than a core's L2
+  // cache (2 MiB on the machine measured). Below that it only adds work, so each
+  // ray walks alone.
+  constexpr std::size_t interleave_above_bytes = std::size_t{2} << 20;
+  const bool interleave = bvh.nodes.size() * sizeof(BvhNode) + bvh.packets.size() * sizeof(BvhPacket) > interleave_above_bytes;
+  if (!interleave || chosen_kernel() != TraversalKernel::avx2) {
+    for (std::size_t k = 0; k < rays.size(); ++k) hits[k] = intersect_scene_bvh(bvh, rays[k], min_t[k]);
+    return;
+  }
+  constexpr int group = detail::interleaved_rays;
+  for (std::size_t first = 0; first < rays.size(); first += group) {
+    const int n = static_cast<int>(std::min<std::size_t>(group, rays.size() - first));
+    Search searches[group];
+    TriangleRay triangle_rays[group];
+    BoxRay box_rays[group];
+    // The rays that need a walk, packed to the front of a second set of arrays.
+    Ray walk_rays[group];
+    TriangleRay walk_triangle_rays[group];
+    BoxRay walk_box_rays[group];
+    Search walk_searches[group];
+    double walk_min_t[group];
+    int walker[group];
+    int walking = 0;
+    for (int r = 0; r < n; ++r) {
+      const std::size_t k = first + static_cast<std::size_t>(r);
+      if (!prepare_ray(bvh, rays[k], min_t[k], triangle_rays[r], searches[r], box_rays[r])) continue;
+      walk_rays[walking] = rays[k], walk_triangle_rays[walking] = triangle_rays[r], walk_box_rays[walking] = box_rays[r];
+      walk_searches[walking] = searches[r], walk_min_t[walking] = min_t[k], walker[walking++] = r;
+    }
+#ifdef RAYCAST_HAVE_SIMD_KERNELS
+    if (walking > 0)
+      detail::traverse_interleaved_avx2(bvh, walking, walk_rays, walk_triangle_rays, walk_min_t, walk_searches,
+                                        walk_box_rays);
+#endif
+    for (int w = 0; w < walking; ++w) searches[walker[w]] = walk_searches[w];
+    for (int r = 0; r < n; ++r) hits[first + static_cast<std::size_t>(r)] = result_of(searches[r]);
+  }
 }
 
 BvhOrigin make_bvh_origin(const SceneBvh& bvh, const Eigen::Vector3d& origin) {

@@ -7,6 +7,7 @@
 #include <cstring>
 #include <limits>
 #include <utility>
+#include <vector>
 
 #include "bvh_traverse_kernel.h"
 
@@ -153,6 +154,74 @@ struct Avx2LeafTest {
 void traverse_avx2(const SceneBvh& bvh, const Ray& ray, const TriangleRay& triangle_ray, double min_t,
                    Search& search, const BoxRay& box_ray) {
   traverse_with(bvh, search, Avx2BoxTest(box_ray), Avx2LeafTest(ray, triangle_ray, min_t, search));
+}
+
+void traverse_interleaved_avx2(const SceneBvh& bvh, int count, const Ray* rays, const TriangleRay* triangle_rays,
+                               const double* min_t, Search* searches, const BoxRay* box_rays) {
+  // Each ray's walk is traverse_with's, cut where it moves to an inner node: the node is
+  // asked for (prefetched) and the next ray takes its turn, so that the waits of several
+  // rays for memory overlap. Each ray visits the same nodes in the same order as alone.
+  const std::size_t capacity = static_cast<std::size_t>(bvh.max_depth) * (bvh_width - 1) + 1;
+  thread_local std::vector<StackEntry> stack_storage;
+  if (stack_storage.size() < capacity * interleaved_rays) stack_storage.resize(capacity * interleaved_rays);
+  struct Walk {
+    StackEntry* stack;
+    int size;
+    std::int32_t node;  // the inner node to open next
+  };
+  Walk walks[interleaved_rays];
+  int live[interleaved_rays];
+  int live_count = 0;
+  const BvhNode* nodes = bvh.nodes.data();
+  const BvhPacket* packets = bvh.packets.data();
+  for (int r = 0; r < count; ++r) {
+    walks[r] = {stack_storage.data() + capacity * static_cast<std::size_t>(r), 0, 0};
+    live[live_count++] = r;
+  }
+  prefetch_child(nodes, packets, 0, 0);
+  while (live_count > 0) {
+    for (int k = 0; k < live_count;) {
+      const int r = live[k];
+      Walk& w = walks[r];
+      Search& search = searches[r];
+      const Avx2LeafTest leaf_test(rays[r], triangle_rays[r], min_t[r], search);
+      // Open the node: push the live children sorted by entry, nearest on top.
+      alignas(32) float entries[bvh_width];
+      const BvhNode& current = nodes[w.node];
+      unsigned mask = Avx2BoxTest(box_rays[r])(current, search.best_threshold, entries);
+      const int first = w.size;
+      while (mask != 0) {
+        const int slot = __builtin_ctz(mask);
+        mask &= mask - 1;
+        const float entry = entries[slot];
+        int j = w.size++;
+        while (j > first && w.stack[j - 1].entry < entry) {
+          w.stack[j] = w.stack[j - 1];
+          --j;
+        }
+        w.stack[j] = {current.child[slot], current.count[slot], entry};
+        prefetch_child(nodes, packets, current.child[slot], current.count[slot]);
+      }
+      // Take the nearest waiting child still alive; leaves are tested at once.
+      bool moved = false;
+      while (w.size > 0) {
+        const StackEntry next = w.stack[--w.size];
+        if (next.entry > search.best_threshold * alive_factor) continue;
+        if (next.count != 0) {
+          leaf_test(packets + next.child, next.count);
+          continue;
+        }
+        w.node = next.child;
+        moved = true;
+        break;
+      }
+      if (moved) {
+        ++k;
+      } else {
+        live[k] = live[--live_count];  // finished: its place goes to the last live ray
+      }
+    }
+  }
 }
 
 namespace {

@@ -256,6 +256,16 @@ inline constexpr int large_bundle = 16;
 void traverse_avx2(const SceneBvh& bvh, const Ray& ray, const TriangleRay& triangle_ray, double min_t,
                    Search& search, const BoxRay& box_ray);
 
+// The most rays traverse_interleaved_avx2 walks at once.
+inline constexpr int interleaved_rays = 8;
+
+// traverse_avx2 for count <= interleaved_rays rays (any origins and directions, each
+// prepared by prepare_ray and needing its walk), with their walks interleaved: the
+// same answers, faster when the tree is too big for the caches, since while one ray
+// waits for a node another works (AVX2 only).
+void traverse_interleaved_avx2(const SceneBvh& bvh, int count, const Ray* rays, const TriangleRay* triangle_rays,
+                               const double* min_t, Search* searches, const BoxRay* box_rays);
+
 // prepare_ray for the rays of a bundle (count: small_bundle or large_bundle) that
 // start at origin.origin bit for bit, with their divisions and plane tests side by
 // side, four at a time (AVX2 only): each ray gets exactly what prepare_ray gives it.

@@ -75,10 +75,12 @@ class GroupTracer {
     } else if (shared_origin_ && batch_.t_min_stride == 0) {
       first_hits_bvh(scene_, bvh_, *shared_origin_, std::span<const Ray>(rays_.data(), n), batch_.min_t(0), hits_);
     } else {
-      for (std::size_t r = 0; r < n; ++r) {
-        const auto found = intersect_scene_bvh(bvh_, rays_[r], batch_.min_t(indices[r]));
-        hits_[r] = found ? std::optional<Hit>(complete_hit(scene_, rays_[r], *found)) : std::nullopt;
-      }
+      // Any rays: the batch form, which interleaves the walks on big trees.
+      for (std::size_t r = 0; r < n; ++r) min_t_[r] = batch_.min_t(indices[r]);
+      intersect_scene_bvh(bvh_, std::span<const Ray>(rays_.data(), n), std::span<const double>(min_t_.data(), n),
+                          std::span(found_.data(), n));
+      for (std::size_t r = 0; r < n; ++r)
+        hits_[r] = found_[r] ? std::optional<Hit>(complete_hit(scene_, rays_[r], *found_[r])) : std::nullopt;
     }
     for (std::size_t r = 0; r < n; ++r) store(scene_, batch_, indices[r], rays_[r], hits_[r], out_);
   }
@@ -92,6 +94,8 @@ class GroupTracer {
   const HitArrays& out_;
   std::array<Ray, group_size> rays_;
   std::array<std::optional<Hit>, group_size> hits_;
+  std::array<double, group_size> min_t_;
+  std::array<std::optional<PreliminaryHit>, group_size> found_;
 };
 
 bool cancelled(const CancelFlag* cancel) { return cancel && cancel->load(std::memory_order_relaxed); }

@@ -54,6 +54,21 @@ int expect_same_hits(const Scene& scene, const SceneBvh& bvh, const std::vector<
       if (found[r]) bundled[4 * group + r] = complete_hit(scene, four[r], *found[r]);
   });
   for (std::size_t k = rays.size() / 4 * 4; k < rays.size(); ++k) bundled[k] = actual[k];
+  // The batch form (walks interleaved on trees bigger than 2 MiB), in chunks of
+  // uneven sizes, with min_t per ray.
+  std::vector<std::optional<Hit>> batched(rays.size());
+  {
+    std::vector<std::optional<PreliminaryHit>> found(rays.size());
+    const std::vector<double> min_ts(rays.size(), min_t);
+    constexpr std::size_t chunk = 37;
+    tbb::parallel_for(std::size_t{0}, (rays.size() + chunk - 1) / chunk, [&](std::size_t c) {
+      const std::size_t first = c * chunk, size = std::min(chunk, rays.size() - first);
+      intersect_scene_bvh(bvh, std::span(rays).subspan(first, size), std::span(min_ts).subspan(first, size),
+                          std::span(found).subspan(first, size));
+      for (std::size_t k = first; k < first + size; ++k)
+        if (found[k]) batched[k] = complete_hit(scene, rays[k], *found[k]);
+    });
+  }
   // first_hits_bvh on runs of 16, 4 and single rays (and lengths between), from the origin of the run's first ray.
   const std::size_t runs[] = {16, 16, 4, 16, 1, 8, 3, 20};
   for (std::size_t first = 0, run = 0; first < rays.size(); first += runs[run % std::size(runs)], ++run) {
@@ -78,6 +93,11 @@ int expect_same_hits(const Scene& scene, const SceneBvh& bvh, const std::vector<
       ++failures;
       ADD_FAILURE() << what << ": ray " << k << " in a bundle of four: exact " << describe(expected[k])
                     << ", bundled " << describe(bundled[k]);
+    }
+    if (!same_hit(expected[k], batched[k])) {
+      ++failures;
+      ADD_FAILURE() << what << ": ray " << k << " through the batch form: exact " << describe(expected[k])
+                    << ", batched " << describe(batched[k]);
     }
     if (!same_hit(expected[k], completed[k])) {
       ++failures;

@@ -95,6 +95,13 @@ SceneBvh build_scene_bvh(const Scene& scene);
 std::optional<PreliminaryHit> intersect_scene_bvh(const SceneBvh& bvh, const Ray& ray,
                                                   double min_t);
 
+// The first hits of many rays, hits[k] for rays[k] with min_t[k], each exactly what
+// intersect_scene_bvh returns for it; faster for incoherent rays into big trees: the
+// walks of several rays are interleaved, so that their waits for memory overlap.
+// Throws std::invalid_argument when the spans' sizes differ.
+void intersect_scene_bvh(const SceneBvh& bvh, std::span<const Ray> rays, std::span<const double> min_t,
+                         std::span<std::optional<PreliminaryHit>> hits);
+
 // The first hits of four rays at once, each exactly what intersect_scene_bvh
 // returns for it; faster when the rays are coherent (neighbouring pixels), since
 // the bundle fetches each node once and tests it for all four.
