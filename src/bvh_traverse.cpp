@@ -228,6 +228,15 @@ void walk(const SceneBvh& bvh, const Ray& ray, double min_t, const TriangleRay& 
 
 std::optional<PreliminaryHit> intersect_scene_bvh(const SceneBvh& bvh, const Ray& ray,
                                                   double min_t) {
+  if (bvh.nodes.empty() && bvh.loose.empty()) {
+    // Nothing but planes (or nothing at all): no walk to set up. Planes are in object
+    // order, so keeping the first of equal t keeps the lower object, as first_hit does.
+    std::optional<PreliminaryHit> nearest;
+    for (const BvhPlane& plane : bvh.planes)
+      if (const auto t = intersect_plane(plane.plane, ray, min_t); t && (!nearest || *t < nearest->t))
+        nearest = PreliminaryHit{*t, plane.object, -1};
+    return nearest;
+  }
   TriangleRay triangle_ray;
   Search search;
   BoxRay box_ray;
