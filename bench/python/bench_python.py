@@ -15,7 +15,11 @@ import subprocess
 import sys
 import time
 
-import numpy as np
+# numpy's OpenBLAS keeps its threads spinning after numpy's own work, which takes one of
+# the machine's cores from whichever library runs next; no library here needs BLAS.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(os.path.dirname(HERE))

@@ -26,7 +26,7 @@ NB_MODULE(_core, m) {
 
   m.def("set_output_cache_limit", &raycast_python::set_output_cache_limit, "bytes"_a,
         "Sets how many bytes of freed output arrays are kept for the next calls to reuse "
-        "(default 512 MiB; 0 keeps none). Fresh pages cost the kernel about 0.5 ms per megabyte "
+        "(default 256 MiB; 0 keeps none). Fresh pages cost the kernel about 0.5 ms per megabyte "
         "to fault in, more than casting a million rays into a simple scene.");
   m.def("get_output_cache_limit", &raycast_python::output_cache_limit,
         "The most bytes of freed output arrays kept for reuse (see set_output_cache_limit).");

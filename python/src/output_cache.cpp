@@ -18,7 +18,7 @@ constexpr std::size_t block_unit = std::size_t{1} << 16;
 
 struct OutputCache {
   std::mutex mutex;
-  std::size_t limit = std::size_t{512} << 20;
+  std::size_t limit = std::size_t{256} << 20;  // two sets of outputs of 2 M rays (112 MB each)
   std::unordered_map<void*, std::size_t> mapped;  // every live or cached block, by address: its size
   std::deque<void*> free_blocks;                  // cached blocks, oldest first
   std::size_t free_bytes = 0;
@@ -52,20 +52,24 @@ void* allocate_output(std::size_t bytes) {
   const std::size_t size = (bytes + block_unit - 1) / block_unit * block_unit;
   OutputCache& c = cache();
   std::lock_guard lock(c.mutex);
-  // The newest cached block of exactly this size: a loop asks for the same shapes again.
-  for (auto it = c.free_blocks.rbegin(); it != c.free_blocks.rend(); ++it)
-    if (c.mapped[*it] == size) {
-      void* block = *it;
-      c.free_blocks.erase(std::next(it).base());
-      c.free_bytes -= size;
-      return block;
-    }
-  void* block = mmap(nullptr, size, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
-  if (block == MAP_FAILED) {
-    c.trim(0);  // the cache's blocks may be what the system lacks
-    block = mmap(nullptr, size, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
-    if (block == MAP_FAILED) throw std::bad_alloc();
+  // The smallest cached block that fits with at most a quarter to spare: a loop asks for
+  // the same shapes again.
+  auto fit = c.free_blocks.end();
+  for (auto it = c.free_blocks.begin(); it != c.free_blocks.end(); ++it) {
+    const std::size_t cached = c.mapped[*it];
+    if (cached >= size && cached <= size + size / 4 && (fit == c.free_blocks.end() || cached < c.mapped[*fit])) fit = it;
   }
+  if (fit != c.free_blocks.end()) {
+    void* block = *fit;
+    c.free_bytes -= c.mapped[block];
+    c.free_blocks.erase(fit);
+    return block;
+  }
+  // None fits: at least as many cached bytes as this takes go back first (oldest
+  // first), so a miss never grows the process while the cache holds that much.
+  c.trim(c.free_bytes > size ? c.free_bytes - size : 0);
+  void* block = mmap(nullptr, size, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+  if (block == MAP_FAILED) throw std::bad_alloc();
   c.mapped.emplace(block, size);
   return block;
 }

@@ -10,13 +10,15 @@
 
 namespace raycast_python {
 
-// Storage for `bytes` of output, released with release_output. Throws std::bad_alloc.
+// Storage for `bytes` of output, released with release_output: a cached block of at
+// least that size and at most a quarter more, or else fresh memory, for which at least
+// as many cached bytes are released first (oldest first). Throws std::bad_alloc.
 void* allocate_output(std::size_t bytes);
 
 // Gives storage from allocate_output back: kept for reuse while the cache has room, else returned to the system.
 void release_output(void* data) noexcept;
 
-// The most bytes of freed outputs kept for reuse (0 keeps none); the default is 512 MiB.
+// The most bytes of freed outputs kept for reuse (0 keeps none); the default is 256 MiB.
 void set_output_cache_limit(std::size_t bytes);
 std::size_t output_cache_limit();
 

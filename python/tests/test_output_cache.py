@@ -68,6 +68,20 @@ def test_freed_outputs_are_reused_and_the_answers_do_not_change(scene):
     np.testing.assert_array_equal(scene.occluded(origins, directions), np.isfinite(fresh[0]))
 
 
+def test_a_request_the_cache_cannot_serve_releases_as_much_first(scene):
+    origins, directions = rays(5)
+    scene.cast_rays(origins, directions)
+    gc.collect()
+    cached = raycast.output_cache_bytes()
+    assert cached > 0
+    # Half the rays: no cached block fits within a quarter of a request, so each new big
+    # output first sends back at least its own size of cached blocks.
+    smaller = scene.cast_rays(origins[:150_000], directions[:150_000])
+    taken = sum(a.nbytes for a in fields(smaller) if a.nbytes >= 1 << 20)
+    assert taken > 0
+    assert raycast.output_cache_bytes() <= max(0, cached - taken)
+
+
 def test_the_limit_is_kept(scene):
     origins, directions = rays(4)
     raycast.set_output_cache_limit(4 << 20)
