@@ -75,8 +75,11 @@ def test_interrupted_run_resumes(tmp_path, scenes, raycast_cli):
     jobs = [{"scene": str(scenes["mesh"]), "views": {"orbit": 150}, "width": 160, "height": 90, "output": "a"},
             {"scene": str(scenes["shapes"]), "views": {"orbit": 150}, "width": 160, "height": 90, "output": "b"}]
     manifest = write_manifest(tmp_path / "m.json", jobs)
+    # (SIGINT back to its default in the child: a run started from a shell's background job
+    # inherits it ignored, and Python would then keep ignoring it.)
     process = subprocess.Popen(BATCH + [str(manifest), "--quiet", "--workers", "2"], stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)
+                               stderr=subprocess.PIPE, text=True,
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 60
     while not (tmp_path / "a" / "0010" / "normal.png").exists():
         assert process.poll() is None and time.monotonic() < deadline, "the run ended before it could be stopped"

@@ -43,6 +43,9 @@ def test_results_do_not_depend_on_the_thread_count():
 def test_ctrl_c_stops_a_long_call_and_the_process_stays_usable():
     result = run_python("""
         import json, os, signal, threading, time
+        # Python keeps SIGINT ignored when it starts with it ignored (as under a shell's
+        # background job): this test needs the KeyboardInterrupt a terminal gives.
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         import numpy as np
         import raycast
         from meshes import icosphere
