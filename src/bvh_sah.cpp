@@ -5,8 +5,8 @@
 
 #include <algorithm>
 #include <array>
-#include <cstddef>
 #include <atomic>
+#include <cstddef>
 #include <memory>
 #include <vector>
 
@@ -81,7 +81,7 @@ struct Bins {
   }
 };
 
-// Maps a centroid coordinate to its bin along one axis.
+// Maps a reference's centroid to its bins along the three axes.
 struct BinMapping {
   std::array<float, 3> origin, scale;
   int bins;  // per axis
@@ -247,7 +247,9 @@ class BinaryBuilder {
         while (i <= j && goes_left(refs_[i])) take(refs_[i++], 0);
         while (i <= j && !goes_left(refs_[j])) take(refs_[j--], 1);
         if (i > j) break;
-        std::swap(refs_[i], refs_[j]);  // now both are on their sides: the loops take them
+        std::swap(refs_[i], refs_[j]);  // now both are on their sides
+        take(refs_[i++], 0);
+        take(refs_[j--], 1);
       }
       middle = i;
     } else {

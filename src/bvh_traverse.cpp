@@ -260,31 +260,28 @@ void intersect_scene_bvh(const SceneBvh& bvh, std::span<const Ray> rays, std::sp
   }
   constexpr int group = detail::interleaved_rays;
   for (std::size_t first = 0; first < rays.size(); first += group) {
-    const int n = static_cast<int>(std::min<std::size_t>(group, rays.size() - first));
-    Search searches[group];
+    const std::size_t last = std::min(rays.size(), first + group);
+    // The rays that need a walk, packed to the front; the others are finished at once.
+    Ray walk_rays[group];
     TriangleRay triangle_rays[group];
     BoxRay box_rays[group];
-    // The rays that need a walk, packed to the front of a second set of arrays.
-    Ray walk_rays[group];
-    TriangleRay walk_triangle_rays[group];
-    BoxRay walk_box_rays[group];
-    Search walk_searches[group];
+    Search searches[group];
     double walk_min_t[group];
-    int walker[group];
+    std::size_t index[group];
     int walking = 0;
-    for (int r = 0; r < n; ++r) {
-      const std::size_t k = first + static_cast<std::size_t>(r);
-      if (!prepare_ray(bvh, rays[k], min_t[k], triangle_rays[r], searches[r], box_rays[r])) continue;
-      walk_rays[walking] = rays[k], walk_triangle_rays[walking] = triangle_rays[r], walk_box_rays[walking] = box_rays[r];
-      walk_searches[walking] = searches[r], walk_min_t[walking] = min_t[k], walker[walking++] = r;
+    for (std::size_t k = first; k < last; ++k) {
+      searches[walking] = Search{};
+      if (!prepare_ray(bvh, rays[k], min_t[k], triangle_rays[walking], searches[walking], box_rays[walking])) {
+        hits[k] = result_of(searches[walking]);
+        continue;
+      }
+      walk_rays[walking] = rays[k], walk_min_t[walking] = min_t[k], index[walking++] = k;
     }
 #ifdef RAYCAST_HAVE_SIMD_KERNELS
     if (walking > 0)
-      detail::traverse_interleaved_avx2(bvh, walking, walk_rays, walk_triangle_rays, walk_min_t, walk_searches,
-                                        walk_box_rays);
+      detail::traverse_interleaved_avx2(bvh, walking, walk_rays, triangle_rays, walk_min_t, searches, box_rays);
 #endif
-    for (int w = 0; w < walking; ++w) searches[walker[w]] = walk_searches[w];
-    for (int r = 0; r < n; ++r) hits[first + static_cast<std::size_t>(r)] = result_of(searches[r]);
+    for (int w = 0; w < walking; ++w) hits[index[w]] = result_of(searches[w]);
   }
 }
 

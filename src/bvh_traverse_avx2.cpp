@@ -188,20 +188,8 @@ void traverse_interleaved_avx2(const SceneBvh& bvh, int count, const Ray* rays, 
       // Open the node: push the live children sorted by entry, nearest on top.
       alignas(32) float entries[bvh_width];
       const BvhNode& current = nodes[w.node];
-      unsigned mask = Avx2BoxTest(box_rays[r])(current, search.best_threshold, entries);
-      const int first = w.size;
-      while (mask != 0) {
-        const int slot = __builtin_ctz(mask);
-        mask &= mask - 1;
-        const float entry = entries[slot];
-        int j = w.size++;
-        while (j > first && w.stack[j - 1].entry < entry) {
-          w.stack[j] = w.stack[j - 1];
-          --j;
-        }
-        w.stack[j] = {current.child[slot], current.count[slot], entry};
-        prefetch_child(nodes, packets, current.child[slot], current.count[slot]);
-      }
+      const unsigned mask = Avx2BoxTest(box_rays[r])(current, search.best_threshold, entries);
+      push_live_children(current, mask, entries, w.stack, w.size, nodes, packets);
       // Take the nearest waiting child still alive; leaves are tested at once.
       bool moved = false;
       while (w.size > 0) {
@@ -402,40 +390,6 @@ struct SharedSlabTest {
     set_lanes(lanes, minimum);
   }
 
- private:
-  void set_lanes(const float (&lanes)[3][8 * groups], const float (&minimum)[8 * groups]) {
-    __m256 lowest[3], highest[3], lowest_min = _mm256_load_ps(minimum);
-    for (int axis = 0; axis < 3; ++axis) lowest[axis] = highest[axis] = _mm256_load_ps(lanes[axis]);
-    for (int g = 0; g < groups; ++g) {
-      for (int axis = 0; axis < 3; ++axis) {
-        inverse[g][axis] = _mm256_load_ps(lanes[axis] + 8 * g);
-        lowest[axis] = _mm256_min_ps(lowest[axis], inverse[g][axis]);
-        highest[axis] = _mm256_max_ps(highest[axis], inverse[g][axis]);
-      }
-      min_threshold[g] = _mm256_load_ps(minimum + 8 * g);
-      lowest_min = _mm256_min_ps(lowest_min, min_threshold[g]);
-    }
-    for (int axis = 0; axis < 3; ++axis) {
-      lowest_inverse[axis] = broadcast_lowest(lowest[axis]);
-      highest_inverse[axis] = broadcast_highest(highest[axis]);
-    }
-    lowest_min_threshold = broadcast_lowest(lowest_min);
-  }
-
-  // The least / greatest of eight floats in every lane.
-  static __m256 broadcast_lowest(__m256 x) {
-    x = _mm256_min_ps(x, _mm256_permute2f128_ps(x, x, 1));
-    x = _mm256_min_ps(x, _mm256_shuffle_ps(x, x, _MM_SHUFFLE(1, 0, 3, 2)));
-    return _mm256_min_ps(x, _mm256_shuffle_ps(x, x, _MM_SHUFFLE(2, 3, 0, 1)));
-  }
-  static __m256 broadcast_highest(__m256 x) {
-    x = _mm256_max_ps(x, _mm256_permute2f128_ps(x, x, 1));
-    x = _mm256_max_ps(x, _mm256_shuffle_ps(x, x, _MM_SHUFFLE(1, 0, 3, 2)));
-    return _mm256_max_ps(x, _mm256_shuffle_ps(x, x, _MM_SHUFFLE(2, 3, 0, 1)));
-  }
-
- public:
-
   // The node's near and far differences per axis (8 children each), and the
   // children some ray may enter: for each ray, entry >= the interval's entry and
   // exit <= the interval's exit (float products are monotonic in the reciprocal,
@@ -468,6 +422,39 @@ struct SharedSlabTest {
         _mm256_and_ps(_mm256_cmp_ps(entry, _mm256_mul_ps(exit, _mm256_set1_ps(alive_factor)), _CMP_LE_OQ), live);
     mask = static_cast<unsigned>(_mm256_movemask_ps(alive));
     return _mm256_blendv_ps(_mm256_set1_ps(std::numeric_limits<float>::infinity()), entry, alive);
+  }
+
+ private:
+  // The per-lane reciprocals and thresholds, and their bundle-wide extremes in every lane.
+  void set_lanes(const float (&lanes)[3][8 * groups], const float (&minimum)[8 * groups]) {
+    __m256 lowest[3], highest[3], lowest_min = _mm256_load_ps(minimum);
+    for (int axis = 0; axis < 3; ++axis) lowest[axis] = highest[axis] = _mm256_load_ps(lanes[axis]);
+    for (int g = 0; g < groups; ++g) {
+      for (int axis = 0; axis < 3; ++axis) {
+        inverse[g][axis] = _mm256_load_ps(lanes[axis] + 8 * g);
+        lowest[axis] = _mm256_min_ps(lowest[axis], inverse[g][axis]);
+        highest[axis] = _mm256_max_ps(highest[axis], inverse[g][axis]);
+      }
+      min_threshold[g] = _mm256_load_ps(minimum + 8 * g);
+      lowest_min = _mm256_min_ps(lowest_min, min_threshold[g]);
+    }
+    for (int axis = 0; axis < 3; ++axis) {
+      lowest_inverse[axis] = broadcast_lowest(lowest[axis]);
+      highest_inverse[axis] = broadcast_highest(highest[axis]);
+    }
+    lowest_min_threshold = broadcast_lowest(lowest_min);
+  }
+
+  // The least / greatest of eight floats in every lane.
+  static __m256 broadcast_lowest(__m256 x) {
+    x = _mm256_min_ps(x, _mm256_permute2f128_ps(x, x, 1));
+    x = _mm256_min_ps(x, _mm256_shuffle_ps(x, x, _MM_SHUFFLE(1, 0, 3, 2)));
+    return _mm256_min_ps(x, _mm256_shuffle_ps(x, x, _MM_SHUFFLE(2, 3, 0, 1)));
+  }
+  static __m256 broadcast_highest(__m256 x) {
+    x = _mm256_max_ps(x, _mm256_permute2f128_ps(x, x, 1));
+    x = _mm256_max_ps(x, _mm256_shuffle_ps(x, x, _MM_SHUFFLE(1, 0, 3, 2)));
+    return _mm256_max_ps(x, _mm256_shuffle_ps(x, x, _MM_SHUFFLE(2, 3, 0, 1)));
   }
 };
 

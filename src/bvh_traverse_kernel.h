@@ -134,6 +134,26 @@ inline void prefetch_child(const BvhNode* nodes, const BvhPacket* packets, std::
   for (std::size_t offset = 0; offset < bytes; offset += 64) __builtin_prefetch(first + offset);
 }
 
+// Pushes the children of `current` in mask onto the stack, sorted by their entry t
+// above the entries already there (nearest on top), and asks for each one's memory.
+inline void push_live_children(const BvhNode& current, unsigned mask, const float* entries, StackEntry* stack,
+                               int& size, const BvhNode* nodes, const BvhPacket* packets) {
+  const int first = size;
+  while (mask != 0) {
+    const int slot = __builtin_ctz(mask);
+    mask &= mask - 1;
+    const float entry = entries[slot];
+    int k = size++;
+    while (k > first && stack[k - 1].entry < entry) {
+      stack[k] = stack[k - 1];
+      --k;
+    }
+    stack[k] = {current.child[slot], current.count[slot], entry};
+    // A waiting sibling is often opened (or its leaf tested) soon: fetch it meanwhile.
+    prefetch_child(nodes, packets, current.child[slot], current.count[slot]);
+  }
+}
+
 // Ordered depth-first traversal. BoxTest(node, best_threshold, entries) returns the
 // bit mask of live children and writes their entry t; LeafTest(first, count) tests
 // a leaf's packets. Live children are visited nearest first; a waiting child is
@@ -162,20 +182,7 @@ inline void traverse_with(const SceneBvh& bvh, Search& search, const BoxTest& bo
         next = {current.child[slot], current.count[slot], entries[slot]};
       } else {
         // Push the live children sorted by entry, nearest on top, then take the top.
-        const int first = size;
-        while (mask != 0) {
-          const int slot = __builtin_ctz(mask);
-          mask &= mask - 1;
-          const float entry = entries[slot];
-          int k = size++;
-          while (k > first && stack[k - 1].entry < entry) {
-            stack[k] = stack[k - 1];
-            --k;
-          }
-          stack[k] = {current.child[slot], current.count[slot], entry};
-          // A waiting sibling is often opened (or its leaf tested) soon: fetch it meanwhile.
-          prefetch_child(nodes, packets, current.child[slot], current.count[slot]);
-        }
+        push_live_children(current, mask, entries, stack, size, nodes, packets);
         next = stack[--size];
       }
       descend = true;

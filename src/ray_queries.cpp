@@ -4,8 +4,6 @@
 
 #include "raycast/ray_queries.h"
 
-#include "raycast/mesh_info.h"
-
 #include <algorithm>
 #include <limits>
 #include <stdexcept>

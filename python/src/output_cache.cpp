@@ -19,19 +19,22 @@ constexpr std::size_t block_unit = std::size_t{1} << 16;
 struct OutputCache {
   std::mutex mutex;
   std::size_t limit = std::size_t{256} << 20;  // two sets of outputs of 2 M rays (112 MB each)
+  struct Block {
+    void* data;
+    std::size_t size;
+  };
   std::unordered_map<void*, std::size_t> mapped;  // every live or cached block, by address: its size
-  std::deque<void*> free_blocks;                  // cached blocks, oldest first
+  std::deque<Block> free_blocks;                  // cached blocks, oldest first
   std::size_t free_bytes = 0;
 
   // Drops cached blocks, oldest first, until at most `room` bytes are cached. Holds mutex.
   void trim(std::size_t room) {
     while (free_bytes > room && !free_blocks.empty()) {
-      void* block = free_blocks.front();
+      const Block block = free_blocks.front();
       free_blocks.pop_front();
-      const std::size_t size = mapped[block];
-      free_bytes -= size;
-      mapped.erase(block);
-      munmap(block, size);
+      free_bytes -= block.size;
+      mapped.erase(block.data);
+      munmap(block.data, block.size);
     }
   }
 };
@@ -55,13 +58,11 @@ void* allocate_output(std::size_t bytes) {
   // The smallest cached block that fits with at most a quarter to spare: a loop asks for
   // the same shapes again.
   auto fit = c.free_blocks.end();
-  for (auto it = c.free_blocks.begin(); it != c.free_blocks.end(); ++it) {
-    const std::size_t cached = c.mapped[*it];
-    if (cached >= size && cached <= size + size / 4 && (fit == c.free_blocks.end() || cached < c.mapped[*fit])) fit = it;
-  }
+  for (auto it = c.free_blocks.begin(); it != c.free_blocks.end(); ++it)
+    if (it->size >= size && it->size <= size + size / 4 && (fit == c.free_blocks.end() || it->size < fit->size)) fit = it;
   if (fit != c.free_blocks.end()) {
-    void* block = *fit;
-    c.free_bytes -= c.mapped[block];
+    void* block = fit->data;
+    c.free_bytes -= fit->size;
     c.free_blocks.erase(fit);
     return block;
   }
@@ -89,7 +90,7 @@ void release_output(void* data) noexcept {
     return;
   }
   c.trim(c.limit - size);
-  c.free_blocks.push_back(data);
+  c.free_blocks.push_back({data, size});
   c.free_bytes += size;
 }
 
