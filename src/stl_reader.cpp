@@ -1,9 +1,11 @@
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <charconv>
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <type_traits>
 #include <vector>
 
 #include <tbb/blocked_range.h>
@@ -26,7 +28,9 @@ constexpr std::size_t stl_triangle_bytes = 50;  // normal, 3 corners (float32), 
 
 // Triangles per unit of parallel work: a megabyte of records, read and converted while
 // it is still in the cache.
-constexpr std::size_t records_per_chunk = 20'000;
+// Triangles per unit of parallel work and per block of shared vertices (mesh_io.h): a
+// megabyte of records, read and converted while it is still in the cache.
+constexpr std::size_t records_per_chunk = stl_block_triangles;
 
 constexpr std::size_t no_bad_triangle = std::numeric_limits<std::size_t>::max();
 
@@ -34,52 +38,119 @@ constexpr std::size_t no_bad_triangle = std::numeric_limits<std::size_t>::max();
 // valid (is_valid_vertex) exactly when it is finite.
 static_assert(std::numeric_limits<float>::max() < max_coordinate);
 
+// The vertices of one block of triangles (stl_block_triangles, mesh_io.h): one per
+// distinct corner, by coordinate bits (+0 and -0 stay apart, so every coordinate is the
+// file's), in order of first appearance. The table stays at most half full and in cache.
+template <typename Coordinate>
+class BlockVertices {
+ public:
+  using Corner = std::array<Coordinate, 3>;
+
+  // Forgets the block's vertices.
+  void clear() {
+    std::fill(slots_.begin(), slots_.end(), empty_slot);
+    vertices_.clear();
+  }
+
+  // The block's vertex index of corner, made new when the block has not had it.
+  std::int32_t vertex_of(const Corner& corner) {
+    for (std::size_t slot = slot_of(corner);; slot = (slot + 1) & (slots_.size() - 1)) {
+      const std::int32_t vertex = slots_[slot];
+      if (vertex == empty_slot) {
+        slots_[slot] = static_cast<std::int32_t>(vertices_.size());
+        vertices_.push_back(corner);
+        return slots_[slot];
+      }
+      if (std::memcmp(&vertices_[static_cast<std::size_t>(vertex)], &corner, sizeof corner) == 0) return vertex;
+    }
+  }
+
+  const std::vector<Corner>& vertices() const { return vertices_; }
+
+ private:
+  using Bits = std::conditional_t<sizeof(Coordinate) == 4, std::uint32_t, std::uint64_t>;
+  static constexpr std::int32_t empty_slot = -1;
+  static constexpr int slot_bits = 17;  // at most half full: a block has 3 * records_per_chunk corners
+  static_assert(3 * records_per_chunk <= (std::size_t{1} << slot_bits) / 2);
+
+  static std::size_t slot_of(const Corner& corner) {
+    std::uint64_t hash = 0;
+    for (const Coordinate coordinate : corner) {
+      Bits bits;
+      std::memcpy(&bits, &coordinate, sizeof bits);
+      hash = (hash ^ bits) * 0x9E3779B97F4A7C15ull;  // Fibonacci hashing: the top bits mix every input bit
+    }
+    return static_cast<std::size_t>(hash >> (64 - slot_bits));
+  }
+
+  std::vector<std::int32_t> slots_ = std::vector<std::int32_t>(std::size_t{1} << slot_bits, empty_slot);
+  std::vector<Corner> vertices_;
+};
+
 // Fills triangles first .. first + count - 1 of mesh (sized for every triangle) from
-// their records: each corner its own vertex, 3k + corner, as the file lists it.
-// Returns the first triangle with a corner that is not finite, or no_bad_triangle.
-std::size_t convert_records(const char* records, std::size_t first, std::size_t count, Mesh& mesh) {
-  Eigen::Vector3d* vertices = mesh.vertices.data() + 3 * first;
+// their records, as indices into block's vertices (cleared first). Returns the first
+// triangle with a corner that is not finite, or no_bad_triangle.
+std::size_t convert_records(const char* records, std::size_t first, std::size_t count, Mesh& mesh,
+                            BlockVertices<float>& block) {
+  block.clear();
   std::array<std::int32_t, 3>* triangles = mesh.triangles.data() + first;
   for (std::size_t k = 0; k < count; ++k) {
-    float corners[9];  // STL is little-endian, as is x86-64
-    std::memcpy(corners, records + k * stl_triangle_bytes + 12, sizeof corners);
+    std::array<BlockVertices<float>::Corner, 3> corners;  // STL is little-endian, as is x86-64
+    std::memcpy(corners.data(), records + k * stl_triangle_bytes + 12, sizeof corners);
     bool finite = true;
-    for (const float coordinate : corners) finite &= std::isfinite(coordinate);
+    for (const auto& corner : corners)
+      for (const float coordinate : corner) finite &= std::isfinite(coordinate);
     if (!finite) return first + k;
-    for (int corner = 0; corner < 3; ++corner)
-      vertices[3 * k + corner] = Eigen::Vector3d(corners[3 * corner], corners[3 * corner + 1], corners[3 * corner + 2]);
-    const auto vertex = static_cast<std::int32_t>(3 * (first + k));
-    triangles[k] = {vertex, vertex + 1, vertex + 2};
+    for (int corner = 0; corner < 3; ++corner) triangles[k][corner] = block.vertex_of(corners[corner]);
   }
   return no_bad_triangle;
 }
 
-// Converts count records in chunks on every core; records_of(first, n, buffer) yields
-// a pointer to records first .. first + n - 1 (reading them into buffer if it must).
-// The error names the first bad triangle of the file, whatever the threads' order.
+// Converts count records in blocks of records_per_chunk on every core; records_of(first,
+// n, buffer) yields a pointer to records first .. first + n - 1 (reading them into buffer
+// if it must). Then the blocks' vertices are laid end to end, in block order, and each
+// block's triangles shifted to them: the result does not depend on the threads' order,
+// and the error names the first bad triangle of the file.
 template <typename RecordsOf>
 Mesh convert_binary_stl(std::size_t count, const std::string& file, const RecordsOf& records_of) {
   Mesh mesh;
-  mesh.vertices.resize(3 * count);  // Eigen leaves them uninitialised: each page is first touched by its writer
   mesh.triangles.resize(count);
+  const std::size_t chunks = (count + records_per_chunk - 1) / records_per_chunk;
+  std::vector<std::vector<BlockVertices<float>::Corner>> chunk_vertices(chunks);
   std::atomic<std::size_t> first_bad{no_bad_triangle};
   tbb::enumerable_thread_specific<std::vector<char>> buffers;
-  const std::size_t chunks = (count + records_per_chunk - 1) / records_per_chunk;
+  tbb::enumerable_thread_specific<BlockVertices<float>> blocks;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, chunks, 1), [&](const tbb::blocked_range<std::size_t>& range) {
     std::vector<char>& buffer = buffers.local();
+    BlockVertices<float>& block = blocks.local();
     for (std::size_t chunk = range.begin(); chunk != range.end(); ++chunk) {
       const std::size_t first = chunk * records_per_chunk;
       if (first > first_bad.load(std::memory_order_relaxed)) return;  // an earlier triangle is already bad
       const std::size_t n = std::min(records_per_chunk, count - first);
-      const std::size_t bad = convert_records(records_of(first, n, buffer), first, n, mesh);
+      const std::size_t bad = convert_records(records_of(first, n, buffer), first, n, mesh, block);
       std::size_t seen = first_bad.load(std::memory_order_relaxed);
       while (bad < seen && !first_bad.compare_exchange_weak(seen, bad, std::memory_order_relaxed)) {
       }
+      chunk_vertices[chunk] = block.vertices();
     }
   });
   if (first_bad != no_bad_triangle)
     throw InputError(file, "triangle " + std::to_string(first_bad.load()),
                      "corner coordinates must be finite and at most 1e60 in magnitude");
+  std::vector<std::size_t> chunk_start(chunks + 1, 0);
+  for (std::size_t chunk = 0; chunk < chunks; ++chunk)
+    chunk_start[chunk + 1] = chunk_start[chunk] + chunk_vertices[chunk].size();
+  mesh.vertices.resize(chunk_start[chunks]);  // Eigen leaves them uninitialised: each page is first touched by its writer
+  tbb::parallel_for(std::size_t{0}, chunks, [&](std::size_t chunk) {
+    const auto& vertices = chunk_vertices[chunk];
+    for (std::size_t v = 0; v < vertices.size(); ++v)
+      mesh.vertices[chunk_start[chunk] + v] = Eigen::Vector3d(vertices[v][0], vertices[v][1], vertices[v][2]);
+    const auto shift = static_cast<std::int32_t>(chunk_start[chunk]);
+    const std::size_t first = chunk * records_per_chunk;
+    for (std::size_t k = first; k < std::min(first + records_per_chunk, count); ++k)
+      for (std::int32_t& vertex : mesh.triangles[k]) vertex += shift;
+    chunk_vertices[chunk] = {};
+  });
   return mesh;
 }
 
@@ -151,6 +222,17 @@ class StlTokens {
 // solid NAME / facet normal x y z / outer loop / vertex x y z (3x) / endloop / endfacet / endsolid.
 Mesh parse_ascii_stl(std::string_view text, const std::string& file, long long max_triangles) {
   Mesh mesh;
+  // Corners shared within blocks of records_per_chunk triangles, as in a binary STL.
+  BlockVertices<double> block;
+  std::size_t block_first_triangle = 0;
+  const auto close_block = [&] {
+    const auto shift = static_cast<std::int32_t>(mesh.vertices.size());
+    for (std::size_t k = block_first_triangle; k < mesh.triangles.size(); ++k)
+      for (std::int32_t& vertex : mesh.triangles[k]) vertex += shift;
+    for (const auto& corner : block.vertices()) mesh.vertices.emplace_back(corner[0], corner[1], corner[2]);
+    block.clear();
+    block_first_triangle = mesh.triangles.size();
+  };
   StlTokens tokens(text, file);
   tokens.expect("solid");
   tokens.skip_line();  // the solid's name
@@ -177,13 +259,14 @@ Mesh parse_ascii_stl(std::string_view text, const std::string& file, long long m
       Eigen::Vector3d vertex;
       for (int axis = 0; axis < 3; ++axis) vertex[axis] = tokens.number();
       if (!is_valid_vertex(vertex)) tokens.fail("vertex coordinates must be at most 1e60 in magnitude");
-      corner_ids[corner] = static_cast<std::int32_t>(mesh.vertices.size());
-      mesh.vertices.push_back(vertex);
+      corner_ids[corner] = block.vertex_of({vertex.x(), vertex.y(), vertex.z()});
     }
     mesh.triangles.push_back(corner_ids);
+    if (mesh.triangles.size() - block_first_triangle == records_per_chunk) close_block();
     tokens.expect("endloop");
     tokens.expect("endfacet");
   }
+  close_block();
   return mesh;
 }
 

@@ -1,9 +1,12 @@
 // Mesh loading: STL binary and ASCII, OBJ, PLY.
 
+#include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <iterator>
 #include <limits>
+#include <map>
 
 #include <gtest/gtest.h>
 
@@ -107,24 +110,89 @@ Vector3d record_corner(const std::string& bytes, std::size_t k, int c) {
   return Vector3d(xyz[0], xyz[1], xyz[2]);
 }
 
+// What the reader must make of these corners (mesh_io.h), worked out here by a plain
+// ordered map: within each block of stl_block_triangles triangles, one vertex per
+// distinct coordinate bits, in order of first appearance; blocks end to end.
+Mesh expected_block_vertices(const std::vector<std::array<Vector3d, 3>>& corners) {
+  Mesh expected;
+  std::map<std::array<std::uint64_t, 3>, std::int32_t> block;
+  for (std::size_t k = 0; k < corners.size(); ++k) {
+    if (k % stl_block_triangles == 0) block.clear();
+    std::array<std::int32_t, 3> triangle{};
+    for (int c = 0; c < 3; ++c) {
+      std::array<std::uint64_t, 3> bits;
+      std::memcpy(bits.data(), corners[k][c].data(), sizeof bits);
+      const auto [place, is_new] = block.emplace(bits, static_cast<std::int32_t>(expected.vertices.size()));
+      if (is_new) expected.vertices.push_back(corners[k][c]);
+      triangle[c] = place->second;
+    }
+    expected.triangles.push_back(triangle);
+  }
+  return expected;
+}
+
+// The same triangles as ASCII STL, every coordinate written so that it reads back exactly.
+std::string ascii_stl(const std::vector<std::array<Vector3d, 3>>& corners) {
+  std::string text = "solid grid\n";
+  char line[128];
+  for (const auto& triangle : corners) {
+    text += "facet normal 0 0 0\nouter loop\n";
+    for (const Vector3d& c : triangle) {
+      std::snprintf(line, sizeof line, "vertex %.17g %.17g %.17g\n", c.x(), c.y(), c.z());
+      text += line;
+    }
+    text += "endloop\nendfacet\n";
+  }
+  return text + "endsolid grid\n";
+}
+
 // Big enough for several of the reader's chunks (and threads), with a partial last chunk.
 constexpr int many_triangles = 45'007;
 
-TEST(Stl, BinaryFileReadInChunksKeepsEveryCornerAndIndex) {
+TEST(Stl, BinaryFileReadInChunksKeepsEveryCornerAndSharesThemWithinBlocks) {
   TemporaryFolder folder;
-  save_stl(make_random_soup(many_triangles, 7), folder.path() / "soup.stl");
-  const Mesh loaded = load_stl(folder.path() / "soup.stl");
-  const std::string bytes = file_bytes(folder.path() / "soup.stl");
-  ASSERT_EQ(loaded.triangles.size(), static_cast<std::size_t>(many_triangles));
-  ASSERT_EQ(loaded.vertices.size(), 3u * many_triangles);
-  for (std::size_t k = 0; k < loaded.triangles.size(); ++k)
-    for (int c = 0; c < 3; ++c) {
-      ASSERT_EQ(loaded.triangles[k][c], static_cast<std::int32_t>(3 * k + c));  // every corner its own vertex
-      ASSERT_EQ(loaded.vertices[3 * k + c], record_corner(bytes, k, c)) << "triangle " << k;
-    }
-  const Mesh parsed = parse_stl(bytes, "soup.stl");
+  // A height field (corners shared by up to six triangles, rows of 320) over three blocks,
+  // then a soup (no corner shared) that ends in a partial block.
+  Mesh mesh = make_height_field(160, 3);
+  const Mesh soup = make_random_soup(many_triangles, 7);
+  for (const auto& triangle : soup.triangles) {
+    const auto base = static_cast<std::int32_t>(mesh.vertices.size());
+    for (int c = 0; c < 3; ++c) mesh.vertices.push_back(soup.vertices[triangle[c]]);
+    mesh.triangles.push_back({base, base + 1, base + 2});
+  }
+  save_stl(mesh, folder.path() / "mixed.stl");
+  const Mesh loaded = load_stl(folder.path() / "mixed.stl");
+  const std::string bytes = file_bytes(folder.path() / "mixed.stl");
+
+  std::vector<std::array<Vector3d, 3>> records(mesh.triangles.size());
+  for (std::size_t k = 0; k < records.size(); ++k)
+    for (int c = 0; c < 3; ++c) records[k][c] = record_corner(bytes, k, c);
+  ASSERT_EQ(loaded.triangles.size(), records.size());
+  for (std::size_t k = 0; k < records.size(); ++k)
+    for (int c = 0; c < 3; ++c) ASSERT_EQ(corner(loaded, k, c), records[k][c]) << "triangle " << k;
+  const Mesh expected = expected_block_vertices(records);
+  EXPECT_EQ(loaded.vertices, expected.vertices);
+  EXPECT_EQ(loaded.triangles, expected.triangles);
+  EXPECT_LT(loaded.vertices.size(), 3 * soup.triangles.size() + (mesh.triangles.size() - soup.triangles.size()));
+
+  const Mesh parsed = parse_stl(bytes, "mixed.stl");
   EXPECT_EQ(parsed.vertices, loaded.vertices);
   EXPECT_EQ(parsed.triangles, loaded.triangles);
+  const Mesh ascii = parse_stl(ascii_stl(records), "mixed.stl");
+  EXPECT_EQ(ascii.vertices, expected.vertices);
+  EXPECT_EQ(ascii.triangles, expected.triangles);
+}
+
+TEST(Stl, CornersShareAVertexOnlyWhenTheirBitsAreEqual) {
+  // 0 and -0 are equal numbers but not the same bits: they stay two vertices, as the file has them.
+  const std::vector<std::array<Vector3d, 3>> corners = {
+      {Vector3d(0, 0, 0), Vector3d(1, 0, 0), Vector3d(0, 1, 0)},
+      {Vector3d(-0.0, 0, 0), Vector3d(0, 1, 0), Vector3d(1, 0, 0)},
+  };
+  const Mesh mesh = parse_stl(ascii_stl(corners), "x.stl");
+  ASSERT_EQ(mesh.vertices.size(), 4u);
+  EXPECT_EQ(mesh.triangles[1], (std::array<std::int32_t, 3>{3, 2, 1}));
+  EXPECT_TRUE(std::signbit(corner(mesh, 1, 0).x()));
 }
 
 TEST(Stl, FirstBadTriangleIsNamedWhicheverChunkFindsIt) {

@@ -1,6 +1,7 @@
 #pragma once
 // Loading triangle meshes: STL (binary and ASCII), OBJ, PLY and glTF 2.0.
 
+#include <cstddef>
 #include <filesystem>
 #include <string>
 #include <string_view>
@@ -13,6 +14,12 @@ namespace raycast {
 // Reads a mesh, choosing the format by the file's extension (.stl, .obj, .ply, .gltf, .glb).
 // Throws InputError naming the file and the problem.
 Mesh load_mesh(const std::filesystem::path& path, const LoadLimits& limits = {});
+
+// STL lists a point again in every triangle that meets there. The reader shares one
+// vertex among the corners with the same coordinate bits within each block of this many
+// triangles (numbered in order of first appearance, blocks end to end): most of a full
+// weld's saving in memory without its cost in time, every coordinate exactly the file's.
+inline constexpr std::size_t stl_block_triangles = 20'000;
 
 // Reads an STL file, binary or ASCII: binary when its size is 84 + 50 n for the
 // triangle count n in its header, ASCII when it starts with "solid".

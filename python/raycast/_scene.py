@@ -363,7 +363,13 @@ def load_scene(path: PathLike) -> Scene:
 
 
 def load_mesh(path: PathLike):
-    """Reads a mesh file (.stl, .obj, .ply, as the command does).
+    """Reads a mesh file (.stl, .obj, .ply, .gltf, .glb, as the command does).
+
+    Face k is the file's triangle k, corners in the file's order. STL, which has no
+    vertex indices, lists a point again in every triangle that meets there: within
+    each block of 20,000 triangles the corners with the same coordinate bits share
+    one vertex (numbered in order of first appearance); every coordinate is the
+    file's exactly.
 
     Returns:
         (vertices, faces): (n, 3) float64 and (m, 3) int32 arrays.

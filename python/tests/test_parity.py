@@ -155,13 +155,14 @@ def test_contains_with_rays_aimed_at_vertices():
 
 
 def test_contains_on_an_stl_mesh_agrees_with_parity_along_other_directions(seed_scenes):
-    """The course bunny, as the STL reader gives it (every corner its own vertex), is
-    closed once its vertices are matched by position. For points off the surface the
-    exact parity is the same along any direction, so contains (one fixed direction)
-    must agree with the parity of count_intersections along two others."""
+    """The course bunny with every corner its own vertex, as STL lists it, is closed
+    once its vertices are matched by position. For points off the surface the exact
+    parity is the same along any direction, so contains (one fixed direction) must
+    agree with the parity of count_intersections along two others."""
     rng = np.random.default_rng(9)
-    vertices, faces = raycast.load_mesh(seed_scenes / "data" / "bunny.stl")
-    assert len(vertices) == 3 * len(faces)  # unwelded
+    shared, shared_faces = raycast.load_mesh(seed_scenes / "data" / "bunny.stl")
+    vertices = shared[shared_faces].reshape(-1, 3)  # unwelded: vertex 3k + c is corner c of face k
+    faces = np.arange(len(vertices), dtype=np.int32).reshape(-1, 3)
     scene = one_mesh_scene(vertices, faces)
     low, high = vertices.min(axis=0), vertices.max(axis=0)
     points = rng.uniform(low, high, (20_000, 3))
