@@ -30,8 +30,11 @@ constexpr std::array<std::array<std::uint8_t, 3>, 9> colour_map{{{228, 26, 28},
                                                                  {247, 129, 191},
                                                                  {153, 153, 153}}};
 
+// floor(255 value) clamped to [0, 255], as the course writes it. Clamping first and
+// then truncating gives the same byte for every number (truncation is floor on
+// [0, 255]), without the library call that std::floor is on baseline x86-64.
 std::uint8_t to_byte(double value) {
-  return static_cast<std::uint8_t>(std::clamp(std::floor(255 * value), 0.0, 255.0));
+  return static_cast<std::uint8_t>(std::clamp(255 * value, 0.0, 255.0));
 }
 
 Image make_image(int width, int height, int channels) {

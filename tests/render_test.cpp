@@ -2,7 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <random>
 #include <fstream>
 
 #include <tbb/global_control.h>
@@ -46,6 +48,32 @@ TEST(Conventions, NormalIsHalfPlusHalfFloored) {
   EXPECT_EQ(normal_colour(Vector3d(-1, 0, 0)), (std::array<std::uint8_t, 3>{0, 127, 127}));
   const double s = std::sqrt(0.5);
   EXPECT_EQ(normal_colour(Vector3d(s, -s, 0)), (std::array<std::uint8_t, 3>{217, 37, 127}));
+}
+
+// The course's byte, floor(255 x) clamped to [0, 255], written out as the course has it.
+std::uint8_t course_byte(double x) { return static_cast<std::uint8_t>(std::clamp(std::floor(255 * x), 0.0, 255.0)); }
+
+TEST(Conventions, BytesAreTheCoursesFloorOnEveryValue) {
+  // The writer clamps and truncates (no floor call): the same byte for every value,
+  // checked on random normals, depths, and values next to every byte's edges.
+  std::mt19937_64 random(317);
+  std::uniform_real_distribution<double> unit(-1, 1), far(1, 1e6);
+  for (int k = 0; k < 200'000; ++k) {
+    const Vector3d normal = Vector3d(unit(random), unit(random), unit(random)).normalized();
+    const std::array<std::uint8_t, 3> expected = {course_byte(normal.x() / 2 + 0.5), course_byte(normal.y() / 2 + 0.5),
+                                                  course_byte(normal.z() / 2 + 0.5)};
+    ASSERT_EQ(normal_colour(normal), expected) << normal.transpose();
+    const Vector3d direction(unit(random), unit(random), -1);
+    const double t = k % 2 ? far(random) : 1 + 1e-3 * far(random) / 1e6, focal = 1 + unit(random) * 0.5;
+    ASSERT_EQ(depth_grey(focal, t, direction), course_byte(std::min(1.0, focal / (t * direction.norm()))));
+  }
+  for (int byte = 0; byte <= 256; ++byte)
+    for (const double x : {byte / 255.0, std::nextafter(byte / 255.0, 0.0), std::nextafter(byte / 255.0, 2.0)}) {
+      // normal_colour maps n to n / 2 + 1/2: reach x through n = 2 x - 1 (exact scaling by 2).
+      const double n = 2 * x - 1;
+      ASSERT_EQ(normal_colour(Vector3d(n, 0, 0))[0], course_byte(n / 2 + 0.5)) << x;
+      ASSERT_EQ(normal_colour(Vector3d(-1 - x, 0, 0))[0], course_byte((-1 - x) / 2 + 0.5)) << x;  // below 0
+    }
 }
 
 TEST(Render, EmptySceneIsBlack) {
