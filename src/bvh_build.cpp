@@ -96,16 +96,24 @@ SceneBvh build_scene_bvh(const Scene& scene) {
   // Fill the packets leaf by leaf, in parallel, each triangle's corners in
   // canonical order (done once here, not per ray); unused lanes keep three equal
   // (zero) corners, which no ray can hit.
+  // The packets are left unwritten here and each leaf writes its own whole (the
+  // leaves' packet ranges tile the array), so that first touching a big tree's
+  // packets is shared among the threads rather than done by one beforehand.
   std::size_t packet_count = 0;
   for (const LeafRecord& leaf : leaves) packet_count += static_cast<std::size_t>(packet_cost(leaf.ref_count));
-  bvh.packets.assign(packet_count, BvhPacket{});
-  bvh.corner_orders.assign(packet_count * bvh_packet_width, identity_corner_order);
-  for (BvhPacket& packet : bvh.packets)
-    for (int lane = 0; lane < bvh_packet_width; ++lane) packet.object[lane] = -1, packet.triangle[lane] = -1;
+  bvh.packets.resize(packet_count);
+  bvh.corner_orders.resize(packet_count * bvh_packet_width);
+  BvhPacket empty_packet{};
+  for (int lane = 0; lane < bvh_packet_width; ++lane) empty_packet.object[lane] = -1, empty_packet.triangle[lane] = -1;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size(), 1024),
                     [&](const tbb::blocked_range<std::size_t>& range) {
                       for (std::size_t l = range.begin(); l != range.end(); ++l) {
                         const LeafRecord& leaf = leaves[l];
+                        const auto first_packet = static_cast<std::size_t>(leaf.first_packet);
+                        const auto packets = static_cast<std::size_t>(packet_cost(leaf.ref_count));
+                        std::fill_n(bvh.packets.begin() + first_packet, packets, empty_packet);
+                        std::fill_n(bvh.corner_orders.begin() + first_packet * bvh_packet_width,
+                                    packets * bvh_packet_width, identity_corner_order);
                         bool spheres = false;
                         for (int k = 0; k < leaf.ref_count; ++k) {
                           const PrimitiveId& id = ids[leaf.first_ref + k];

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cstddef>
 #include <cstdint>
 #include <limits>
@@ -66,16 +67,28 @@ struct BuildNode {
   std::int32_t first = 0, count = 0;
 };
 
-// The largest float <= x and the smallest float >= x.
+// The float next to f towards -inf / +inf (f not NaN, and not -inf / +inf
+// respectively): std::nextafter's answer by a step of the bits, where the library
+// call costs more than the rest of a box's rounding (every build rounds 6 n bounds twice).
+inline float float_below(float f) {
+  if (f == 0) return -std::numeric_limits<float>::denorm_min();
+  const auto bits = std::bit_cast<std::uint32_t>(f);
+  return std::bit_cast<float>(f > 0 ? bits - 1 : bits + 1);
+}
+inline float float_above(float f) {
+  if (f == 0) return std::numeric_limits<float>::denorm_min();
+  const auto bits = std::bit_cast<std::uint32_t>(f);
+  return std::bit_cast<float>(f > 0 ? bits + 1 : bits - 1);
+}
+
+// The largest float <= x and the smallest float >= x (x not NaN).
 inline float round_down(double x) {
-  float f = static_cast<float>(x);
-  if (static_cast<double>(f) > x) f = std::nextafter(f, -build_infinity);
-  return f;
+  const float f = static_cast<float>(x);
+  return static_cast<double>(f) > x ? float_below(f) : f;
 }
 inline float round_up(double x) {
-  float f = static_cast<float>(x);
-  if (static_cast<double>(f) < x) f = std::nextafter(f, build_infinity);
-  return f;
+  const float f = static_cast<float>(x);
+  return static_cast<double>(f) < x ? float_above(f) : f;
 }
 
 // A leaf of the wide tree: its references and where its packets go.

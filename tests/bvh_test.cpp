@@ -19,6 +19,7 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
+#include "../src/bvh_build_parts.h"
 #include "../src/bvh_leaf.h"
 #include "../src/bvh_traverse_kernel.h"
 #include "raycast/bvh.h"
@@ -200,6 +201,36 @@ TEST(BvhLeaf, TriangleTestIsBitIdenticalToTheReference) {
     }
   }
   EXPECT_GT(hits, 1000);
+}
+
+// The build's outward rounding of box bounds steps the bits where std::nextafter
+// would be called: the same float for every double, signs, zeros, subnormals, the
+// largest floats and values beyond them, exact floats and values between floats.
+TEST(BvhBuild, OutwardRoundingIsTheNearestFloatOrItsNeighbour) {
+  constexpr float infinity = std::numeric_limits<float>::infinity();
+  const auto expected_down = [&](double x) {
+    const float f = static_cast<float>(x);
+    return static_cast<double>(f) > x ? std::nextafter(f, -infinity) : f;
+  };
+  const auto expected_up = [&](double x) {
+    const float f = static_cast<float>(x);
+    return static_cast<double>(f) < x ? std::nextafter(f, infinity) : f;
+  };
+  std::vector<double> values = {0.0, -0.0, 1.0, -1.0, 0x1p-149, -0x1p-149, 0x1p-150, -0x1p-150, 0x1p-126, -0x1p-126,
+                                1e-300, -1e-300, 3.4028234663852886e38, -3.4028234663852886e38, 3.5e38, -3.5e38,
+                                1e300, -1e300, 0.1, -0.1};
+  std::mt19937_64 random(12);
+  std::uniform_real_distribution<double> mantissa(-1, 1);
+  std::uniform_int_distribution<int> exponent(-160, 130);
+  for (int k = 0; k < 200000; ++k) {
+    const double x = std::ldexp(mantissa(random), exponent(random));
+    values.push_back(x);
+    values.push_back(static_cast<double>(static_cast<float>(x)));  // exactly a float (or infinite)
+  }
+  for (const double x : values) {
+    ASSERT_EQ(std::bit_cast<std::uint32_t>(detail::round_down(x)), std::bit_cast<std::uint32_t>(expected_down(x))) << x;
+    ASSERT_EQ(std::bit_cast<std::uint32_t>(detail::round_up(x)), std::bit_cast<std::uint32_t>(expected_up(x))) << x;
+  }
 }
 
 // The origin brackets against their definition with std::nextafter: the float below

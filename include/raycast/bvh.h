@@ -8,8 +8,12 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <memory>
+#include <new>
 #include <optional>
 #include <span>
+#include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "raycast/first_hit.h"
@@ -71,11 +75,33 @@ struct BvhPlane {
   std::int32_t object;
 };
 
+// An allocator whose vectors leave new elements of trivial types unwritten
+// (default- rather than value-initialised): the build's big arrays are written in
+// parallel, and zeroing them first would be a serial pass over all their pages.
+template <typename T>
+struct DefaultInitAllocator : std::allocator<T> {
+  template <typename U>
+  struct rebind {
+    using other = DefaultInitAllocator<U>;
+  };
+  DefaultInitAllocator() = default;
+  template <typename U>
+  DefaultInitAllocator(const DefaultInitAllocator<U>&) noexcept {}
+  template <typename U>
+  void construct(U* place) noexcept(std::is_nothrow_default_constructible_v<U>) {
+    ::new (static_cast<void*>(place)) U;
+  }
+  template <typename U, typename... Args>
+  void construct(U* place, Args&&... args) {
+    ::new (static_cast<void*>(place)) U(std::forward<Args>(args)...);
+  }
+};
+
 // The acceleration structure of one scene.
 struct SceneBvh {
   std::vector<BvhNode> nodes;             // nodes[0] is the root; empty when nothing is bounded
-  std::vector<BvhPacket> packets;         // the tree's primitives, in leaf order
-  std::vector<std::uint8_t> corner_orders;  // per lane (4 packet + lane): how its listed corners were reordered
+  std::vector<BvhPacket, DefaultInitAllocator<BvhPacket>> packets;  // the tree's primitives, in leaf order
+  std::vector<std::uint8_t, DefaultInitAllocator<std::uint8_t>> corner_orders;  // per lane (4 packet + lane): how its listed corners were reordered
   std::size_t primitive_count = 0;        // boxed primitives in the packets
   std::vector<BvhPlane> planes;           // unbounded primitives, tested for every ray
   std::vector<BvhPrimitive> loose;        // bounded primitives tested for every ray (non-finite data),
