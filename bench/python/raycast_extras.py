@@ -31,8 +31,9 @@ def _paired_difference(first, second, rounds):
 def python_overhead(vertices, faces, rays, rounds):
     """For each ray set (kind -> (origins, directions)), side by side: the whole
     Scene.cast_rays call; the call into the extension module alone
-    (raycast._core.Scene.cast_rays on the (n, 3) / (n,) float64 arrays the Python layer
-    hands it), whose difference is the Python layer's cost (also as a median of paired
+    (raycast._core.Scene.cast_rays on the very (n, 3) / (n,) float64 views the Python
+    layer hands it: broadcast origins and t ranges keep their zero strides, which the
+    core reads as one origin and one range), whose difference is the Python layer's cost (also as a median of paired
     differences); and the whole call on an empty scene, where the C++ query has nothing
     to traverse, so that its time bounds everything but the traversal (Python layer,
     binding, argument checks, output allocation) from above."""
@@ -42,10 +43,9 @@ def python_overhead(vertices, faces, rays, rounds):
     figures = {}
     for kind, (origins, directions) in rays.items():
         count = len(directions)
-        rows = np.broadcast_to(origins, directions.shape)  # a view, as the Python layer passes it
-        low, high = np.zeros(count), np.full(count, np.inf)
+        _, rows, direction_rows, low, high = raycast._scene._ray_arguments(origins, directions, 0.0, np.inf)
         whole = lambda: scene.cast_rays(origins, directions, threads=THREADS)  # noqa: E731
-        extension = lambda: scene._core.cast_rays(rows, directions, low, high, THREADS)  # noqa: E731
+        extension = lambda: scene._core.cast_rays(rows, direction_rows, low, high, THREADS)  # noqa: E731
         calls = {"whole call": whole, "extension call": extension,
                  "whole call, empty scene": lambda: empty.cast_rays(origins, directions, threads=THREADS)}
         medians, samples = timing.interleaved_medians(calls, rounds)
