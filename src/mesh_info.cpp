@@ -4,7 +4,7 @@
 #include <cstdint>
 #include <cstring>
 #include <fstream>
-#include <map>
+#include <limits>
 #include <sstream>
 
 #include <Eigen/Geometry>
@@ -26,19 +26,60 @@ void extend(std::optional<Bounds>& bounds, const Eigen::Vector3d& lower, const E
   bounds->upper = bounds->upper.cwiseMax(upper);
 }
 
-// Numbers every used vertex by its coordinates: equal points get equal ids, in order of first use.
+// The hash of a point by value (0 and -0 alike, as == has them): its coordinates'
+// bits, mixed so that the top bits depend on every input bit (Fibonacci hashing).
+std::uint64_t point_hash(const Eigen::Vector3d& point) {
+  std::uint64_t hash = 0;
+  for (int axis = 0; axis < 3; ++axis) {
+    const double value = point[axis] + 0.0;  // -0 + 0 = +0
+    std::uint64_t bits;
+    std::memcpy(&bits, &value, sizeof bits);
+    hash = (hash ^ bits) * 0x9E3779B97F4A7C15ull;
+    hash ^= hash >> 29;
+  }
+  return hash;
+}
+
+// Numbers every used vertex by its coordinates: equal points get equal ids, in order
+// of first use (unused vertices get 0). The vertices in order of first use go through
+// an open-addressing table of points, each slot's hash tag beside its id so that
+// only a matching tag reads the point; the slot of a vertex a few ahead is asked for
+// early, since on a big mesh each lookup would otherwise wait for memory.
 std::vector<std::uint32_t> weld_ids(const Mesh& mesh, std::vector<Eigen::Vector3d>& points) {
-  auto less = [](const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
-    return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
-  };
-  std::map<Eigen::Vector3d, std::uint32_t, decltype(less)> ids(less);
-  std::vector<std::uint32_t> id_of(mesh.vertices.size(), 0);
+  constexpr std::uint32_t unset = std::numeric_limits<std::uint32_t>::max();
+  std::vector<std::uint32_t> id_of(mesh.vertices.size(), unset);
+  std::vector<std::int32_t> first_used;  // vertex indices in order of first use
   for (const auto& triangle : mesh.triangles)
-    for (const std::int32_t corner : triangle) {
-      const auto [at, added] = ids.emplace(mesh.vertices[corner], static_cast<std::uint32_t>(points.size()));
-      if (added) points.push_back(mesh.vertices[corner]);
-      id_of[corner] = at->second;
+    for (const std::int32_t corner : triangle)
+      if (id_of[corner] == unset) id_of[corner] = 0, first_used.push_back(corner);
+
+  struct Slot {
+    std::uint32_t tag, id;
+  };
+  int bits = 1;
+  while ((std::size_t{1} << bits) < 2 * first_used.size()) ++bits;  // at most half full
+  std::vector<Slot> slots(std::size_t{1} << bits, Slot{0, unset});
+  const std::size_t mask = slots.size() - 1;
+  const auto slot_of = [&](std::uint64_t hash) { return static_cast<std::size_t>(hash >> (64 - bits)); };
+  constexpr std::size_t ahead = 8;
+  for (std::size_t k = 0; k < first_used.size(); ++k) {
+    if (k + ahead < first_used.size())
+      __builtin_prefetch(&slots[slot_of(point_hash(mesh.vertices[first_used[k + ahead]]))]);
+    const Eigen::Vector3d& point = mesh.vertices[first_used[k]];
+    const std::uint64_t hash = point_hash(point);
+    const auto tag = static_cast<std::uint32_t>(hash);
+    for (std::size_t slot = slot_of(hash);; slot = (slot + 1) & mask) {
+      Slot& entry = slots[slot];
+      if (entry.id == unset) {
+        entry = {tag, static_cast<std::uint32_t>(points.size())};
+        points.push_back(point);
+      } else if (entry.tag != tag || points[entry.id] != point) {
+        continue;
+      }
+      id_of[first_used[k]] = entry.id;
+      break;
     }
+  }
   return id_of;
 }
 

@@ -3,9 +3,13 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <array>
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <map>
+#include <random>
 #include <numbers>
 #include <string>
 
@@ -253,6 +257,61 @@ TEST(Orbit, DefaultCentreIsOnTheViewAxisNearestTheSceneCentre) {
   EXPECT_EQ(default_orbit_centre(scene, scene.camera), Eigen::Vector3d(0, 0, 0));
   scene.camera.eye = {0, 0, -3};
   EXPECT_EQ(default_orbit_centre(scene, scene.camera), Eigen::Vector3d(0, 0, -4));
+}
+
+// weld_vertices against a plain ordered map: equal points (by value, so 0 and -0 are
+// one point) get one vertex, numbered in order of first use, with the coordinates of
+// their first use; unused vertices are left out. Random meshes drawn from a few points
+// (many equal, some only as -0 against 0, some vertices never used), and a big
+// unshared sphere, where the table is large enough for its lookups to reach memory.
+TEST(MeshInfo, WeldingMatchesAnOrderedMapOfPoints) {
+  const auto welded_by_map = [](const Mesh& mesh) {
+    const auto less = [](const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+      return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
+    };
+    std::map<Eigen::Vector3d, std::int32_t, decltype(less)> ids(less);
+    Mesh welded;
+    for (const auto& triangle : mesh.triangles) {
+      std::array<std::int32_t, 3> corners{};
+      for (int c = 0; c < 3; ++c) {
+        const Eigen::Vector3d& point = mesh.vertices[triangle[c]];
+        const auto [at, added] = ids.emplace(point, static_cast<std::int32_t>(welded.vertices.size()));
+        if (added) welded.vertices.push_back(point);
+        corners[c] = at->second;
+      }
+      welded.triangles.push_back(corners);
+    }
+    return welded;
+  };
+  const auto expect_same_bits = [](const Mesh& a, const Mesh& b) {
+    ASSERT_EQ(a.triangles, b.triangles);
+    ASSERT_EQ(a.vertices.size(), b.vertices.size());
+    for (std::size_t v = 0; v < a.vertices.size(); ++v)
+      ASSERT_EQ(std::memcmp(a.vertices[v].data(), b.vertices[v].data(), 3 * sizeof(double)), 0) << v;
+  };
+  std::mt19937_64 random(5);
+  for (int trial = 0; trial < 200; ++trial) {
+    std::uniform_int_distribution<int> coordinate(-2, 2);
+    Mesh mesh;
+    const int vertices = 1 + trial % 60;
+    for (int v = 0; v < vertices; ++v) {
+      Eigen::Vector3d point(coordinate(random), coordinate(random), coordinate(random));
+      for (int axis = 0; axis < 3; ++axis)
+        if (point[axis] == 0 && random() % 2) point[axis] = -0.0;
+      mesh.vertices.push_back(point);
+    }
+    std::uniform_int_distribution<int> vertex(0, vertices - 1);
+    for (int t = 0; t < 1 + trial % 90; ++t) mesh.triangles.push_back({vertex(random), vertex(random), vertex(random)});
+    expect_same_bits(weld_vertices(mesh), welded_by_map(mesh));
+  }
+  const Mesh sphere = make_icosphere({0.5, -0.25, 2}, 1, 6);
+  Mesh soup;
+  for (const auto& triangle : sphere.triangles) {
+    const auto first = static_cast<std::int32_t>(soup.vertices.size());
+    for (const std::int32_t corner : triangle) soup.vertices.push_back(sphere.vertices[corner]);
+    soup.triangles.push_back({first, first + 1, first + 2});
+  }
+  expect_same_bits(weld_vertices(soup), welded_by_map(soup));
 }
 
 TEST(MeshInfo, ClosedSphereAndWhatBreaksIt) {
