@@ -31,7 +31,7 @@ bool all_finite_centre(const Sphere& sphere) {
 
 SceneBvh build_scene_bvh(const Scene& scene) {
   SceneBvh bvh;
-  std::vector<PrimitiveRef> refs = make_refs(scene, bvh);
+  PrimitiveRefs refs = make_refs(scene, bvh);
   bvh.primitive_count = refs.size();
   // Loose primitives take the same leaf test, which reads canonical corners; their
   // normals come from the scene.
@@ -56,20 +56,35 @@ SceneBvh build_scene_bvh(const Scene& scene) {
   bvh.extent = extent;
   bvh.min_sphere_radius = std::isfinite(min_radius) ? min_radius : 0;
   if (refs.empty()) return bvh;
+  // Pad every box; the same pass gathers the root's box and its centroids' box
+  // (minima and maxima: the same whatever the threads' order).
   const double pad = std::ldexp(extent, -18);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, refs.size(), 16384),
-                    [&](const tbb::blocked_range<std::size_t>& range) {
-                      for (std::size_t k = range.begin(); k != range.end(); ++k)
-                        for (int axis = 0; axis < 3; ++axis) {
-                          Box& box = refs[k].box;
-                          box.lower[axis] = round_down(static_cast<double>(box.lower[axis]) - pad);
-                          box.upper[axis] = round_up(static_cast<double>(box.upper[axis]) + pad);
-                        }
-                    });
+  struct RootBoxes {
+    Box box = Box::empty(), centroids = Box::empty();
+  };
+  const RootBoxes root = tbb::parallel_reduce(
+      tbb::blocked_range<std::size_t>(0, refs.size(), 16384), RootBoxes{},
+      [&](const tbb::blocked_range<std::size_t>& range, RootBoxes boxes) {
+        for (std::size_t k = range.begin(); k != range.end(); ++k) {
+          Box& box = refs[k].box;
+          for (int axis = 0; axis < 3; ++axis) {
+            box.lower[axis] = round_down(static_cast<double>(box.lower[axis]) - pad);
+            box.upper[axis] = round_up(static_cast<double>(box.upper[axis]) + pad);
+          }
+          boxes.box.grow(box);
+          boxes.centroids.grow(refs[k].centroid());
+        }
+        return boxes;
+      },
+      [](RootBoxes left, const RootBoxes& right) {
+        left.box.grow(right.box);
+        left.centroids.grow(right.centroids);
+        return left;
+      });
 
   std::vector<LeafRecord> leaves;
   {
-    const BuildNodes binary = build_binary_tree(refs);
+    const BuildNodes binary = build_binary_tree(refs, root.box, root.centroids);
     int max_depth = 0;
     bvh.nodes = collapse(binary.get(), max_depth, leaves);
     bvh.max_depth = max_depth;
@@ -86,7 +101,7 @@ SceneBvh build_scene_bvh(const Scene& scene) {
                       for (std::size_t k = range.begin(); k != range.end(); ++k)
                         ids[k] = {refs[k].object, refs[k].triangle};
                     });
-  std::vector<PrimitiveRef>().swap(refs);  // (refs = {} would keep the capacity)
+  PrimitiveRefs().swap(refs);  // (refs = {} would keep the capacity)
 #ifdef __GLIBC__
   // Hand the freed build memory back to the system before the packets are
   // allocated, so the two never count together in the peak resident memory.

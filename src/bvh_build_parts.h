@@ -21,10 +21,15 @@ inline constexpr float build_infinity = std::numeric_limits<float>::infinity();
 // Leaf cost of n primitives: the packet tests they take.
 inline float packet_cost(int n) { return static_cast<float>((n + bvh_packet_width - 1) / bvh_packet_width); }
 
-// An axis-aligned float box.
+// An axis-aligned float box. Left unset when declared (a trivial type, so that the
+// build's array of references is not written once before its parallel fill): start
+// from empty() to grow one.
 struct Box {
-  std::array<float, 3> lower{build_infinity, build_infinity, build_infinity};
-  std::array<float, 3> upper{-build_infinity, -build_infinity, -build_infinity};
+  std::array<float, 3> lower, upper;
+
+  static constexpr Box empty() {
+    return {{build_infinity, build_infinity, build_infinity}, {-build_infinity, -build_infinity, -build_infinity}};
+  }
 
   void grow(const Box& other) {
     for (int k = 0; k < 3; ++k) {
@@ -57,12 +62,15 @@ struct PrimitiveRef {
             0.5f * (box.lower[2] + box.upper[2])};
   }
 };
+// The build's references, left unwritten when allocated (see Box).
+using PrimitiveRefs = std::vector<PrimitiveRef, DefaultInitAllocator<PrimitiveRef>>;
+
 // PrimitiveRef::object of a loose primitive of this object (and back: the same map).
 inline constexpr std::int32_t loose_code(std::int32_t object) { return -2 - object; }
 
 // A binary node during the build: a leaf when count > 0.
 struct BuildNode {
-  Box box;
+  Box box = Box::empty();
   std::int32_t left = -1, right = -1;
   std::int32_t first = 0, count = 0;
 };
@@ -103,7 +111,7 @@ BvhPrimitive primitive_at(const Scene& scene, std::int32_t object, std::int32_t 
 // References to the scene's bounded primitives in object order (mesh triangles
 // in index order), boxes rounded outward but not yet padded; planes go to
 // bvh.planes, non-finite primitives to bvh.loose, never-hit triangles nowhere.
-std::vector<PrimitiveRef> make_refs(const Scene& scene, SceneBvh& bvh);
+PrimitiveRefs make_refs(const Scene& scene, SceneBvh& bvh);
 
 // Frees the nodes of a binary tree (allocated, not all constructed).
 struct BuildNodesDeleter {
@@ -115,8 +123,9 @@ struct BuildNodesDeleter {
 using BuildNodes = std::unique_ptr<BuildNode[], BuildNodesDeleter>;
 
 // Builds the binary tree over refs with a parallel binned SAH, reordering refs
-// so that every leaf is a contiguous range of them.
-BuildNodes build_binary_tree(std::vector<PrimitiveRef>& refs);
+// so that every leaf is a contiguous range of them; box bounds every ref's box and
+// centroids every ref's centroid.
+BuildNodes build_binary_tree(PrimitiveRefs& refs, const Box& box, const Box& centroids);
 
 // Collapses the binary tree into 8-wide nodes: each wide node takes its binary
 // node's children and keeps opening the largest inner one until it has 8.

@@ -2,6 +2,7 @@
 // primitive of the scene, in parallel over mesh triangles.
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <type_traits>
 
@@ -52,7 +53,7 @@ void primitive_bounds(const BvhPrimitive& p, double lower[3], double upper[3]) {
 // corners: the edge functions cancel exactly), loose when its data is not finite,
 // else with its float box rounded outward (the pad comes later).
 PrimitiveRef make_ref(const BvhPrimitive& p) {
-  PrimitiveRef ref{{}, p.object, p.triangle};
+  PrimitiveRef ref{Box::empty(), p.object, p.triangle};
   if (!is_finite(p)) {
     ref.object = loose_code(p.object);
   } else if (p.triangle != sphere_marker &&
@@ -94,7 +95,7 @@ BvhPrimitive primitive_at(const Scene& scene, std::int32_t object, std::int32_t 
 
 // References to the scene's bounded primitives in object order (mesh triangles
 // in index order); planes go to bvh.planes, non-finite primitives to bvh.loose.
-std::vector<PrimitiveRef> make_refs(const Scene& scene, SceneBvh& bvh) {
+PrimitiveRefs make_refs(const Scene& scene, SceneBvh& bvh) {
   std::vector<std::size_t> offsets;
   std::size_t total = 0;
   for (std::size_t object = 0; object < scene.objects.size(); ++object) {
@@ -106,21 +107,29 @@ std::vector<PrimitiveRef> make_refs(const Scene& scene, SceneBvh& bvh) {
     else
       ++total;
   }
-  std::vector<PrimitiveRef> refs(total);
+  PrimitiveRefs refs(total);  // unwritten until the parallel fill
+  std::atomic<bool> all_boxed{true};
   for (std::size_t object = 0; object < scene.objects.size(); ++object) {
     const auto id = static_cast<std::int32_t>(object);
     if (std::holds_alternative<Plane>(scene.objects[object])) continue;
     if (const auto* mesh = std::get_if<Mesh>(&scene.objects[object])) {
       tbb::parallel_for(tbb::blocked_range<std::size_t>(0, mesh->triangles.size(), 16384),
                         [&](const tbb::blocked_range<std::size_t>& range) {
-                          for (std::size_t t = range.begin(); t != range.end(); ++t)
-                            refs[offsets[object] + t] = make_ref(primitive_at(scene, id, static_cast<std::int32_t>(t)));
+                          bool boxed = true;
+                          for (std::size_t t = range.begin(); t != range.end(); ++t) {
+                            PrimitiveRef& ref = refs[offsets[object] + t];
+                            ref = make_ref(primitive_at(scene, id, static_cast<std::int32_t>(t)));
+                            boxed = boxed && ref.object >= 0;
+                          }
+                          if (!boxed) all_boxed = false;
                         });
     } else {
       const bool sphere = std::holds_alternative<Sphere>(scene.objects[object]);
       refs[offsets[object]] = make_ref(primitive_at(scene, id, sphere ? sphere_marker : -1));
+      if (refs[offsets[object]].object < 0) all_boxed = false;
     }
   }
+  if (all_boxed) return refs;  // nothing dropped or loose: no serial pass over them all
   // Keep the boxed ones, in order.
   std::size_t kept = 0;
   for (const PrimitiveRef& ref : refs) {

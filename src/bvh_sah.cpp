@@ -103,14 +103,13 @@ class BinaryBuilder {
  public:
   // Room for the largest possible tree (2n - 1 nodes), allocated but not touched:
   // only the pages of nodes actually made become resident.
-  explicit BinaryBuilder(std::vector<PrimitiveRef>& refs)
+  explicit BinaryBuilder(PrimitiveRefs& refs)
       : refs_(refs),
         nodes_(std::allocator<BuildNode>().allocate(2 * refs.size()), BuildNodesDeleter{2 * refs.size()}) {}
 
-  // Builds the tree and hands over its nodes.
-  BuildNodes build() {
-    Box box, centroids;
-    for (const PrimitiveRef& ref : refs_) box.grow(ref.box), centroids.grow(ref.centroid());
+  // Builds the tree under a root of this box (its references' centroids in
+  // centroids) and hands over its nodes.
+  BuildNodes build(const Box& box, const Box& centroids) {
     std::construct_at(nodes_.get())->box = box;
     next_node_ = 1;
     tasks_.run([=, this] { build_subtree(0, 0, static_cast<int>(refs_.size()), centroids); });
@@ -270,7 +269,7 @@ class BinaryBuilder {
     return true;
   }
 
-  std::vector<PrimitiveRef>& refs_;
+  PrimitiveRefs& refs_;
   BuildNodes nodes_;
   std::atomic<int> next_node_{0};
   tbb::task_group tasks_;
@@ -278,9 +277,9 @@ class BinaryBuilder {
 
 }  // namespace
 
-BuildNodes build_binary_tree(std::vector<PrimitiveRef>& refs) {
+BuildNodes build_binary_tree(PrimitiveRefs& refs, const Box& box, const Box& centroids) {
   BinaryBuilder builder(refs);
-  return builder.build();
+  return builder.build(box, centroids);
 }
 
 }  // namespace raycast::detail
