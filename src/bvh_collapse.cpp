@@ -2,6 +2,7 @@
 // the packets its leaves point to.
 
 #include <algorithm>
+#include <array>
 #include <vector>
 
 #include "bvh_build_parts.h"
@@ -27,15 +28,17 @@ std::vector<BvhNode> collapse(const BuildNode* binary, int& max_depth,
     stack.pop_back();
     max_depth = std::max(max_depth, pending.depth);
 
-    std::vector<int> children;
+    std::array<int, bvh_width> children;  // (a fixed array: one wide node per pass, no allocation)
+    std::size_t child_count = 0;
     if (binary[pending.binary].count > 0) {
-      children.push_back(pending.binary);  // a root that is a leaf
+      children[child_count++] = pending.binary;  // a root that is a leaf
     } else {
-      children = {binary[pending.binary].left, binary[pending.binary].right};
-      while (children.size() < bvh_width) {
+      children[child_count++] = binary[pending.binary].left;
+      children[child_count++] = binary[pending.binary].right;
+      while (child_count < bvh_width) {
         int widest = -1;
         float widest_area = -1;
-        for (std::size_t k = 0; k < children.size(); ++k) {
+        for (std::size_t k = 0; k < child_count; ++k) {
           const BuildNode& child = binary[children[k]];
           if (child.count == 0 && child.box.half_area() > widest_area)
             widest = static_cast<int>(k), widest_area = child.box.half_area();
@@ -43,7 +46,7 @@ std::vector<BvhNode> collapse(const BuildNode* binary, int& max_depth,
         if (widest < 0) break;
         const BuildNode& opened = binary[children[widest]];
         children[widest] = opened.left;
-        children.push_back(opened.right);
+        children[child_count++] = opened.right;
       }
     }
 
@@ -54,7 +57,7 @@ std::vector<BvhNode> collapse(const BuildNode* binary, int& max_depth,
       node.child[slot] = 0;
       node.count[slot] = 0;
     }
-    for (std::size_t slot = 0; slot < children.size(); ++slot) {
+    for (std::size_t slot = 0; slot < child_count; ++slot) {
       const BuildNode& child = binary[children[slot]];
       node.lower_x[slot] = child.box.lower[0], node.upper_x[slot] = child.box.upper[0];
       node.lower_y[slot] = child.box.lower[1], node.upper_y[slot] = child.box.upper[1];
