@@ -40,15 +40,19 @@ static_assert(std::numeric_limits<float>::max() < max_coordinate);
 
 // The vertices of one block of triangles (stl_block_triangles, mesh_io.h): one per
 // distinct corner, by coordinate bits (+0 and -0 stay apart, so every coordinate is the
-// file's), in order of first appearance. The table stays at most half full and in cache.
+// file's), in order of first appearance. The table stays at most half full (at most
+// 2^17 slots for a whole block of a binary file: in cache).
 template <typename Coordinate>
 class BlockVertices {
  public:
   using Corner = std::array<Coordinate, 3>;
 
-  // Forgets the block's vertices.
-  void clear() {
-    std::fill(slots_.begin(), slots_.end(), empty_slot);
+  // Forgets the block's vertices; the table is sized for expected_corners (it grows
+  // when a block brings more), so that a small file does not pay for a big table.
+  void clear(std::size_t expected_corners) {
+    slot_bits_ = minimum_slot_bits;
+    while ((std::size_t{1} << slot_bits_) < 2 * expected_corners) ++slot_bits_;
+    slots_.assign(std::size_t{1} << slot_bits_, empty_slot);
     vertices_.clear();
   }
 
@@ -57,9 +61,11 @@ class BlockVertices {
     for (std::size_t slot = slot_of(corner);; slot = (slot + 1) & (slots_.size() - 1)) {
       const std::int32_t vertex = slots_[slot];
       if (vertex == empty_slot) {
-        slots_[slot] = static_cast<std::int32_t>(vertices_.size());
+        const auto added = static_cast<std::int32_t>(vertices_.size());
         vertices_.push_back(corner);
-        return slots_[slot];
+        slots_[slot] = added;
+        if (2 * vertices_.size() > slots_.size()) grow();  // keep it at most half full
+        return added;
       }
       if (std::memcmp(&vertices_[static_cast<std::size_t>(vertex)], &corner, sizeof corner) == 0) return vertex;
     }
@@ -70,20 +76,31 @@ class BlockVertices {
  private:
   using Bits = std::conditional_t<sizeof(Coordinate) == 4, std::uint32_t, std::uint64_t>;
   static constexpr std::int32_t empty_slot = -1;
-  static constexpr int slot_bits = 17;  // at most half full: a block has 3 * records_per_chunk corners
-  static_assert(3 * records_per_chunk <= (std::size_t{1} << slot_bits) / 2);
+  static constexpr int minimum_slot_bits = 4;
 
-  static std::size_t slot_of(const Corner& corner) {
+  std::size_t slot_of(const Corner& corner) const {
     std::uint64_t hash = 0;
     for (const Coordinate coordinate : corner) {
       Bits bits;
       std::memcpy(&bits, &coordinate, sizeof bits);
       hash = (hash ^ bits) * 0x9E3779B97F4A7C15ull;  // Fibonacci hashing: the top bits mix every input bit
     }
-    return static_cast<std::size_t>(hash >> (64 - slot_bits));
+    return static_cast<std::size_t>(hash >> (64 - slot_bits_));
   }
 
-  std::vector<std::int32_t> slots_ = std::vector<std::int32_t>(std::size_t{1} << slot_bits, empty_slot);
+  // Doubles the table and puts every vertex back.
+  void grow() {
+    ++slot_bits_;
+    slots_.assign(std::size_t{1} << slot_bits_, empty_slot);
+    for (std::size_t v = 0; v < vertices_.size(); ++v) {
+      std::size_t slot = slot_of(vertices_[v]);
+      while (slots_[slot] != empty_slot) slot = (slot + 1) & (slots_.size() - 1);
+      slots_[slot] = static_cast<std::int32_t>(v);
+    }
+  }
+
+  int slot_bits_ = minimum_slot_bits;
+  std::vector<std::int32_t> slots_ = std::vector<std::int32_t>(std::size_t{1} << minimum_slot_bits, empty_slot);
   std::vector<Corner> vertices_;
 };
 
@@ -92,7 +109,7 @@ class BlockVertices {
 // triangle with a corner that is not finite, or no_bad_triangle.
 std::size_t convert_records(const char* records, std::size_t first, std::size_t count, Mesh& mesh,
                             BlockVertices<float>& block) {
-  block.clear();
+  block.clear(3 * count);
   std::array<std::int32_t, 3>* triangles = mesh.triangles.data() + first;
   for (std::size_t k = 0; k < count; ++k) {
     std::array<BlockVertices<float>::Corner, 3> corners;  // STL is little-endian, as is x86-64
@@ -230,7 +247,7 @@ Mesh parse_ascii_stl(std::string_view text, const std::string& file, long long m
     for (std::size_t k = block_first_triangle; k < mesh.triangles.size(); ++k)
       for (std::int32_t& vertex : mesh.triangles[k]) vertex += shift;
     for (const auto& corner : block.vertices()) mesh.vertices.emplace_back(corner[0], corner[1], corner[2]);
-    block.clear();
+    block.clear(0);
     block_first_triangle = mesh.triangles.size();
   };
   StlTokens tokens(text, file);
