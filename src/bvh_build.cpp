@@ -110,10 +110,9 @@ SceneBvh build_scene_bvh(const Scene& scene) {
 
   // Fill the packets leaf by leaf, in parallel, each triangle's corners in
   // canonical order (done once here, not per ray); unused lanes keep three equal
-  // (zero) corners, which no ray can hit.
-  // The packets are left unwritten here and each leaf writes its own whole (the
-  // leaves' packet ranges tile the array), so that first touching a big tree's
-  // packets is shared among the threads rather than done by one beforehand.
+  // (zero) corners, which no ray can hit. The arrays are allocated unwritten and
+  // each leaf writes its own packets whole (the leaves' ranges tile them), so that
+  // first touching a big tree's packets is shared among the threads.
   std::size_t packet_count = 0;
   for (const LeafRecord& leaf : leaves) packet_count += static_cast<std::size_t>(packet_cost(leaf.ref_count));
   bvh.packets.resize(packet_count);

@@ -6,6 +6,7 @@
 #include <cstring>
 #include <limits>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 #include <tbb/blocked_range.h>
@@ -26,8 +27,6 @@ namespace {
 constexpr std::size_t stl_header_bytes = 84;    // 80-byte header + uint32 triangle count
 constexpr std::size_t stl_triangle_bytes = 50;  // normal, 3 corners (float32), uint16
 
-// Triangles per unit of parallel work: a megabyte of records, read and converted while
-// it is still in the cache.
 // Triangles per unit of parallel work and per block of shared vertices (mesh_io.h): a
 // megabyte of records, read and converted while it is still in the cache.
 constexpr std::size_t records_per_chunk = stl_block_triangles;
@@ -71,7 +70,8 @@ class BlockVertices {
     }
   }
 
-  const std::vector<Corner>& vertices() const { return vertices_; }
+  // Hands over the block's vertices (the next clear() starts a new list).
+  std::vector<Corner> take_vertices() { return std::exchange(vertices_, {}); }
 
  private:
   using Bits = std::conditional_t<sizeof(Coordinate) == 4, std::uint32_t, std::uint64_t>;
@@ -148,7 +148,7 @@ Mesh convert_binary_stl(std::size_t count, const std::string& file, const Record
       std::size_t seen = first_bad.load(std::memory_order_relaxed);
       while (bad < seen && !first_bad.compare_exchange_weak(seen, bad, std::memory_order_relaxed)) {
       }
-      chunk_vertices[chunk] = block.vertices();
+      chunk_vertices[chunk] = block.take_vertices();
     }
   });
   if (first_bad != no_bad_triangle)
@@ -246,7 +246,7 @@ Mesh parse_ascii_stl(std::string_view text, const std::string& file, long long m
     const auto shift = static_cast<std::int32_t>(mesh.vertices.size());
     for (std::size_t k = block_first_triangle; k < mesh.triangles.size(); ++k)
       for (std::int32_t& vertex : mesh.triangles[k]) vertex += shift;
-    for (const auto& corner : block.vertices()) mesh.vertices.emplace_back(corner[0], corner[1], corner[2]);
+    for (const auto& corner : block.take_vertices()) mesh.vertices.emplace_back(corner[0], corner[1], corner[2]);
     block.clear(0);
     block_first_triangle = mesh.triangles.size();
   };
