@@ -417,7 +417,17 @@ void first_hits_bvh(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& or
   Search searches[16];
   for (; first + 16 <= rays.size(); first += 16) {
     trace_large_bundle(bvh, origin, rays.data() + first, min_t, searches);
-    for (int r = 0; r < 16; ++r) hits[first + r] = complete_search(scene, bvh, rays[first + r], searches[r]);
+    for (int r = 0; r < 16; ++r) {
+      // Neighbouring pixels often hit the same triangle: the same corners give the same
+      // normal bits, so the previous ray's normal is copied rather than recomputed.
+      const Search& search = searches[r];
+      if (r > 0 && search.found && search.best_packet != nullptr && search.best_packet == searches[r - 1].best_packet &&
+          search.best_lane == searches[r - 1].best_lane) {
+        hits[first + r] = Hit{search.best_object, search.best_triangle, search.best_t, hits[first + r - 1]->normal};
+        continue;
+      }
+      hits[first + r] = complete_search(scene, bvh, rays[first + r], search);
+    }
   }
   for (; first + 4 <= rays.size(); first += 4) {
     trace_bundle(bvh, origin, {rays[first], rays[first + 1], rays[first + 2], rays[first + 3]}, min_t, searches);
