@@ -40,55 +40,64 @@ if(RAYCAST_WARNINGS_AS_ERRORS)
 endif()
 
 add_library(raycast
-  src/atomic_write.cpp
-  src/barycentric.cpp
-  src/bvh_build.cpp
-  src/bvh_collapse.cpp
-  src/bvh_refs.cpp
-  src/bvh_sah.cpp
-  src/bvh_traverse.cpp
-  src/bvh_traverse_generic.cpp
-  src/camera.cpp
-  src/cast_rays.cpp
-  src/closed_mesh.cpp
-  src/crossings.cpp
-  src/crossings_bvh.cpp
-  src/error.cpp
-  src/first_hit.cpp
-  src/gltf_reader.cpp
-  src/hit_data_io.cpp
-  src/hit_maps.cpp
-  src/image_io.cpp
-  src/image_read.cpp
-  src/mesh.cpp
-  src/mesh_gen.cpp
-  src/mesh_info.cpp
-  src/mesh_io.cpp
-  src/obj_reader.cpp
-  src/occluded.cpp
-  src/orbit.cpp
-  src/ply_reader.cpp
-  src/plane.cpp
-  src/ray_queries.cpp
-  src/render.cpp
-  src/scene.cpp
-  src/scene_io.cpp
-  src/sphere.cpp
-  src/stl_reader.cpp
-  src/triangle.cpp
-  src/view_files.cpp
+  # exact/: the textbook path: camera, one file per shape, first_hit
+  src/exact/barycentric.cpp
+  src/exact/camera.cpp
+  src/exact/first_hit.cpp
+  src/exact/mesh.cpp
+  src/exact/plane.cpp
+  src/exact/scene.cpp
+  src/exact/sphere.cpp
+  src/exact/triangle.cpp
+  # bvh/: the fast path: building and walking the BVH
+  src/bvh/bvh_build.cpp
+  src/bvh/bvh_collapse.cpp
+  src/bvh/bvh_refs.cpp
+  src/bvh/bvh_sah.cpp
+  src/bvh/bvh_traverse.cpp
+  src/bvh/bvh_traverse_generic.cpp
+  # queries/: first hits of caller arrays, crossings, occluded, batches
+  src/queries/cast_rays.cpp
+  src/queries/crossings.cpp
+  src/queries/crossings_bvh.cpp
+  src/queries/occluded.cpp
+  src/queries/ray_queries.cpp
+  # render/: images from viewing rays
+  src/render/hit_maps.cpp
+  src/render/orbit.cpp
+  src/render/render.cpp
+  # mesh/: procedural meshes, mesh facts (closedness, welding)
+  src/mesh/closed_mesh.cpp
+  src/mesh/mesh_gen.cpp
+  src/mesh/mesh_info.cpp
+  # mesh_io/: mesh files
+  src/mesh_io/gltf_reader.cpp
+  src/mesh_io/mesh_io.cpp
+  src/mesh_io/obj_reader.cpp
+  src/mesh_io/ply_reader.cpp
+  src/mesh_io/stl_reader.cpp
+  # files/: scene files, images, hit data, atomic writes, errors
+  src/files/atomic_write.cpp
+  src/files/error.cpp
+  src/files/hit_data_io.cpp
+  src/files/image_io.cpp
+  src/files/image_read.cpp
+  src/files/scene_io.cpp
+  src/files/view_files.cpp
 )
 add_library(raycast::raycast ALIAS raycast)
 # The SIMD traversal kernel: only its own file is built for AVX2, and it is called
 # only when the CPU reports AVX2 at run time, so the library runs on any x86-64.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
-  target_sources(raycast PRIVATE src/bvh_traverse_avx2.cpp)
-  set_source_files_properties(src/bvh_traverse_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
+  target_sources(raycast PRIVATE src/bvh/bvh_traverse_avx2.cpp)
+  set_source_files_properties(src/bvh/bvh_traverse_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
   target_compile_definitions(raycast PRIVATE RAYCAST_HAVE_SIMD_KERNELS)
 endif()
 target_include_directories(raycast PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:include>)
+# The library's private headers, named by their folder ("bvh/bvh_leaf.h").
+target_include_directories(raycast PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_compile_options(raycast PRIVATE ${RAYCAST_COMPILE_OPTIONS})
 target_link_libraries(raycast
   PUBLIC Eigen3::Eigen

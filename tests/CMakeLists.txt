@@ -2,33 +2,36 @@ find_package(GTest REQUIRED)
 include(GoogleTest)
 
 add_executable(raycast_tests
-  bvh_test.cpp
-  corner_order_test.cpp
-  render_pipeline_test.cpp
-  camera_test.cpp
-  cli_test.cpp
-  cli_float_test.cpp
-  closed_shapes.cpp
-  crossings_test.cpp
-  first_hit_test.cpp
-  gltf_test.cpp
-  golden_test.cpp
-  hit_data_test.cpp
-  mesh_io_test.cpp
-  plane_test.cpp
-  ply_test.cpp
-  property_test.cpp
-  ray_queries_test.cpp
-  regression_test.cpp
-  render_test.cpp
-  scene_io_test.cpp
-  sphere_test.cpp
-  test_support.cpp
-  triangle_test.cpp
-  view_files_test.cpp
-  watertight_test.cpp
+  exact/camera_test.cpp
+  exact/first_hit_test.cpp
+  exact/plane_test.cpp
+  exact/property_test.cpp
+  exact/sphere_test.cpp
+  exact/triangle_test.cpp
+  exact/watertight_test.cpp
+  bvh/bvh_test.cpp
+  bvh/corner_order_test.cpp
+  queries/crossings_test.cpp
+  queries/ray_queries_test.cpp
+  render/golden_test.cpp
+  render/hit_data_test.cpp
+  render/render_pipeline_test.cpp
+  render/render_test.cpp
+  files/gltf_test.cpp
+  files/mesh_io_test.cpp
+  files/ply_test.cpp
+  files/regression_test.cpp
+  files/scene_io_test.cpp
+  files/view_files_test.cpp
+  cli/cli_float_test.cpp
+  cli/cli_test.cpp
+  support/closed_shapes.cpp
+  support/test_support.cpp
 )
 target_compile_options(raycast_tests PRIVATE ${RAYCAST_COMPILE_OPTIONS})
+# The tests' shared helpers ("support/..."), and the library's private headers, for the
+# tests that check the fast path's parts ("bvh/...").
+target_include_directories(raycast_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(raycast_tests PRIVATE raycast GTest::gtest_main PkgConfig::STB TBB::tbb nlohmann_json::nlohmann_json
   tinyexr::tinyexr)
 target_compile_definitions(raycast_tests PRIVATE

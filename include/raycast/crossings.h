@@ -2,7 +2,7 @@
 // Every surface a ray crosses, counted exactly: the test behind count_intersections,
 // list_intersections and contains. On a closed mesh the parity of the count is
 // exact, also for rays through shared edges and vertices: each such crossing
-// belongs to exactly one of the triangles around it (src/crossings.cpp has the
+// belongs to exactly one of the triangles around it (src/queries/crossings.cpp has the
 // argument). The first-hit tests are inclusive instead (a ray through an edge hits
 // both triangles), which is right for "what does the ray see" but not for counting.
 

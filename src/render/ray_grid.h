@@ -6,7 +6,7 @@
 // depends only on the column, (-f w) + u_s u, is the same for every row, and v_s
 // only on the row: computed once each, with the same expressions on the same
 // operands (no FMA contraction), they give each pixel's ray bit for bit.
-// tests/ray_grid_test.cpp checks this against viewing_ray.
+// tests/render/render_pipeline_test.cpp checks this against viewing_ray.
 
 #include <vector>
 

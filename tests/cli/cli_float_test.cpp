@@ -17,7 +17,7 @@
 #include "raycast/mesh_gen.h"
 #include "raycast/mesh_io.h"
 #include "raycast/scene_io.h"
-#include "test_support.h"
+#include "support/test_support.h"
 
 namespace raycast {
 namespace {

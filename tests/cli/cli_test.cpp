@@ -9,7 +9,7 @@
 
 #include <fstream>
 
-#include "test_support.h"
+#include "support/test_support.h"
 
 namespace raycast {
 namespace {

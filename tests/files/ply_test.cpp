@@ -7,7 +7,7 @@
 
 #include "raycast/error.h"
 #include "raycast/mesh_io.h"
-#include "test_support.h"
+#include "support/test_support.h"
 
 namespace raycast {
 namespace {

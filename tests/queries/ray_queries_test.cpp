@@ -22,7 +22,7 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
-#include "closed_shapes.h"
+#include "support/closed_shapes.h"
 #include "raycast/bvh.h"
 #include "raycast/crossings.h"
 #include "raycast/first_hit.h"

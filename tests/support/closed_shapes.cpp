@@ -1,4 +1,4 @@
-#include "closed_shapes.h"
+#include "support/closed_shapes.h"
 
 #include <array>
 #include <cmath>

@@ -15,8 +15,8 @@
 #include <cstdint>
 #include <limits>
 
-#include "bvh_leaf.h"
-#include "bvh_traverse_kernel.h"
+#include "bvh/bvh_leaf.h"
+#include "bvh/bvh_traverse_kernel.h"
 #include "raycast/bvh.h"
 
 namespace raycast::detail {

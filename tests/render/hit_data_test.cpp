@@ -22,7 +22,7 @@
 #include "raycast/mesh_gen.h"
 #include "raycast/mesh_info.h"
 #include "raycast/orbit.h"
-#include "test_support.h"
+#include "support/test_support.h"
 
 namespace raycast {
 namespace {

@@ -4,7 +4,7 @@
 
 #include "raycast/error.h"
 #include "raycast/scene_io.h"
-#include "test_support.h"
+#include "support/test_support.h"
 
 namespace raycast {
 namespace {

@@ -1,5 +1,5 @@
 // Counting and listing crossings through the scene BVH: the all-hits walk
-// (bvh_walk_all.h) with the exact crossing test of src/crossings.cpp on every
+// (bvh_walk_all.h) with the exact crossing test of crossings.cpp on every
 // primitive of every leaf it visits, plus the planes and loose primitives. The
 // same test on the same data as the exhaustive loop, so the same crossings.
 

@@ -17,7 +17,7 @@
 #include "raycast/image_io.h"
 #include "raycast/mesh_gen.h"
 #include "raycast/view_files.h"
-#include "test_support.h"
+#include "support/test_support.h"
 
 namespace raycast {
 namespace {

@@ -19,15 +19,15 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
-#include "../src/bvh_build_parts.h"
-#include "../src/bvh_leaf.h"
-#include "../src/bvh_traverse_kernel.h"
+#include "bvh/bvh_build_parts.h"
+#include "bvh/bvh_leaf.h"
+#include "bvh/bvh_traverse_kernel.h"
 #include "raycast/bvh.h"
 #include "raycast/first_hit.h"
 #include "raycast/mesh_gen.h"
 #include "raycast/render.h"
 #include "raycast/scene_io.h"
-#include "test_support.h"
+#include "support/test_support.h"
 
 namespace raycast {
 namespace {

@@ -6,7 +6,7 @@
 
 #include "raycast/render.h"
 #include "raycast/scene_io.h"
-#include "test_support.h"
+#include "support/test_support.h"
 
 namespace raycast {
 namespace {

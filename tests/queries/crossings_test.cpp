@@ -15,7 +15,7 @@
 #include <Eigen/Geometry>
 #include <tbb/parallel_for.h>
 
-#include "closed_shapes.h"
+#include "support/closed_shapes.h"
 #include "raycast/bvh.h"
 #include "raycast/crossings.h"
 #include "raycast/mesh_gen.h"

@@ -13,7 +13,7 @@
 #include "raycast/image_io.h"
 #include "raycast/mesh_gen.h"
 #include "raycast/render.h"
-#include "test_support.h"
+#include "support/test_support.h"
 
 namespace raycast {
 namespace {

@@ -15,7 +15,7 @@
 
 #include <Eigen/Geometry>
 
-#include "../src/bvh_traverse_kernel.h"
+#include "bvh/bvh_traverse_kernel.h"
 #include "raycast/bvh.h"
 #include "raycast/first_hit.h"
 #include "raycast/mesh_gen.h"

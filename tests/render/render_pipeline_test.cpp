@@ -11,7 +11,7 @@
 
 #include <Eigen/Geometry>
 
-#include "../src/ray_grid.h"
+#include "render/ray_grid.h"
 #include "raycast/bvh.h"
 #include "raycast/camera.h"
 #include "raycast/first_hit.h"
