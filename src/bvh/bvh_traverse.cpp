@@ -249,16 +249,18 @@ void intersect_scene_bvh(const SceneBvh& bvh, std::span<const Ray> rays, std::sp
                          std::span<std::optional<PreliminaryHit>> hits) {
   if (min_t.size() != rays.size() || hits.size() != rays.size())
     throw std::invalid_argument("intersect_scene_bvh: rays, min_t and hits differ in size");
+  if (chosen_kernel() != TraversalKernel::avx2 || bvh.nodes.empty() || !bvh.loose.empty()) {
+    for (std::size_t k = 0; k < rays.size(); ++k) hits[k] = intersect_scene_bvh(bvh, rays[k], min_t[k]);
+    return;
+  }
+#ifdef RAYCAST_HAVE_SIMD_KERNELS
   // Interleaving pays where walks wait for memory: trees bigger than a core's L2
   // cache (2 MiB on the machine measured). Below that it only adds work, so each
   // ray walks alone.
   constexpr std::size_t interleave_above_bytes = std::size_t{2} << 20;
   const bool interleave = bvh.nodes.size() * sizeof(BvhNode) + bvh.packets.size() * sizeof(BvhPacket) > interleave_above_bytes;
-  if (!interleave || chosen_kernel() != TraversalKernel::avx2) {
-    for (std::size_t k = 0; k < rays.size(); ++k) hits[k] = intersect_scene_bvh(bvh, rays[k], min_t[k]);
-    return;
-  }
   constexpr int group = detail::interleaved_rays;
+  static_assert(group % 4 == 0);
   for (std::size_t first = 0; first < rays.size(); first += group) {
     const std::size_t last = std::min(rays.size(), first + group);
     // The rays that need a walk, packed to the front; the others are finished at once.
@@ -269,20 +271,30 @@ void intersect_scene_bvh(const SceneBvh& bvh, std::span<const Ray> rays, std::sp
     double walk_min_t[group];
     std::size_t index[group];
     int walking = 0;
-    for (std::size_t k = first; k < last; ++k) {
-      searches[walking] = Search{};
-      if (!prepare_ray(bvh, rays[k], min_t[k], triangle_rays[walking], searches[walking], box_rays[walking])) {
-        hits[k] = result_of(searches[walking]);
+    for (std::size_t k = first; k < last;) {
+      // Four rays set up side by side where they allow it, else one by one.
+      if (k + 4 <= last && detail::prepare_four_rays_avx2(bvh, rays.data() + k, min_t.data() + k, triangle_rays + walking,
+                                                         searches + walking, box_rays + walking)) {
+        for (int r = 0; r < 4; ++r, ++k) walk_rays[walking] = rays[k], walk_min_t[walking] = min_t[k], index[walking++] = k;
         continue;
       }
-      walk_rays[walking] = rays[k], walk_min_t[walking] = min_t[k], index[walking++] = k;
+      searches[walking] = Search{};
+      if (prepare_ray(bvh, rays[k], min_t[k], triangle_rays[walking], searches[walking], box_rays[walking]))
+        walk_rays[walking] = rays[k], walk_min_t[walking] = min_t[k], index[walking++] = k;
+      else
+        hits[k] = result_of(searches[walking]);
+      ++k;
     }
-#ifdef RAYCAST_HAVE_SIMD_KERNELS
-    if (walking > 0)
-      detail::traverse_interleaved_avx2(bvh, walking, walk_rays, triangle_rays, walk_min_t, searches, box_rays);
-#endif
+    if (interleave) {
+      if (walking > 0)
+        detail::traverse_interleaved_avx2(bvh, walking, walk_rays, triangle_rays, walk_min_t, searches, box_rays);
+    } else {
+      for (int w = 0; w < walking; ++w)
+        detail::traverse_avx2(bvh, walk_rays[w], triangle_rays[w], walk_min_t[w], searches[w], box_rays[w]);
+    }
     for (int w = 0; w < walking; ++w) hits[index[w]] = result_of(searches[w]);
   }
+#endif
 }
 
 BvhOrigin make_bvh_origin(const SceneBvh& bvh, const Eigen::Vector3d& origin) {

@@ -217,6 +217,12 @@ namespace {
 // The number of rays set up side by side (the double lanes of an AVX2 register).
 constexpr int lanes = 4;
 
+// Eigen's dot product v . n of four vectors (side by side) with n: (x nx + y ny) + z nz.
+__m256d dot_with(const Eigen::Vector3d& n, __m256d x, __m256d y, __m256d z) {
+  return _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(x, _mm256_set1_pd(n[0])), _mm256_mul_pd(y, _mm256_set1_pd(n[1]))),
+                       _mm256_mul_pd(z, _mm256_set1_pd(n[2])));
+}
+
 // What prepare_four_rays leaves for the box tests of four rays: the box-space
 // directions and their reciprocals (lane r for ray r), the box exponents, and the
 // triangle tests' axis choice as bit masks (bit r for ray r).
@@ -229,8 +235,12 @@ struct FourBoxRays {
 // prepare_shared_origin_bundle_avx2 for four of its rays, but for their box rays:
 // the triangle rays and searches (planes offered) are finished, the box tests'
 // values left in `box` for the caller to lay out.
-bool prepare_four_rays(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays, double min_t,
-                       TriangleRay* triangle_rays, Search* searches, FourBoxRays& box) {
+//
+// plane_numerator(k, ox, oy, oz) gives intersect_plane's numerator (point - origin) . normal of
+// plane k for the four rays (their origins' coordinates side by side); min_t is each ray's.
+template <typename PlaneNumerator>
+bool prepare_four_rays_with(const SceneBvh& bvh, const Ray* rays, __m256d min_t_vector, const PlaneNumerator& plane_numerator,
+                            TriangleRay* triangle_rays, Search* searches, FourBoxRays& box) {
   // The four rays' direction components side by side, lane r for ray r.
   const __m256d dx = _mm256_setr_pd(rays[0].direction[0], rays[1].direction[0], rays[2].direction[0], rays[3].direction[0]);
   const __m256d dy = _mm256_setr_pd(rays[0].direction[1], rays[1].direction[1], rays[2].direction[1], rays[3].direction[1]);
@@ -284,14 +294,14 @@ bool prepare_four_rays(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* 
   // division and conditions per ray, keeping each ray's nearest plane hit (lower index on ties).
   const __m256d zero = _mm256_setzero_pd();
   __m256d best_t = _mm256_set1_pd(std::numeric_limits<double>::infinity()), best_object = _mm256_set1_pd(-1);
-  const __m256d min_t_vector = _mm256_set1_pd(min_t);
+  const __m256d ox = _mm256_setr_pd(rays[0].origin[0], rays[1].origin[0], rays[2].origin[0], rays[3].origin[0]);
+  const __m256d oy = _mm256_setr_pd(rays[0].origin[1], rays[1].origin[1], rays[2].origin[1], rays[3].origin[1]);
+  const __m256d oz = _mm256_setr_pd(rays[0].origin[2], rays[1].origin[2], rays[2].origin[2], rays[3].origin[2]);
   for (std::size_t k = 0; k < bvh.planes.size(); ++k) {
     const Eigen::Vector3d& n = bvh.planes[k].plane.normal;
     const __m256d object = _mm256_set1_pd(bvh.planes[k].object);
-    const __m256d denominator =
-        _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(dx, _mm256_set1_pd(n[0])), _mm256_mul_pd(dy, _mm256_set1_pd(n[1]))),
-                      _mm256_mul_pd(dz, _mm256_set1_pd(n[2])));
-    const __m256d t = _mm256_div_pd(_mm256_set1_pd(origin.plane_numerators[k]), denominator);
+    const __m256d denominator = dot_with(n, dx, dy, dz);
+    const __m256d t = _mm256_div_pd(plane_numerator(k, ox, oy, oz), denominator);
     const __m256d hit = _mm256_and_pd(_mm256_cmp_pd(denominator, zero, _CMP_NEQ_OQ), _mm256_cmp_pd(t, min_t_vector, _CMP_GE_OQ));
     const __m256d tie_won = _mm256_and_pd(_mm256_cmp_pd(t, best_t, _CMP_EQ_OQ), _mm256_cmp_pd(object, best_object, _CMP_LT_OQ));
     const __m256d better = _mm256_and_pd(
@@ -314,6 +324,15 @@ bool prepare_four_rays(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* 
     if (plane_object[r] >= 0) offer(search, plane_t[r], static_cast<int>(plane_object[r]), -1);
   }
   return true;
+}
+
+// prepare_four_rays_with for four rays from origin.origin, whose plane numerators come precomputed.
+bool prepare_four_rays(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays, double min_t,
+                       TriangleRay* triangle_rays, Search* searches, FourBoxRays& box) {
+  return prepare_four_rays_with(
+      bvh, rays, _mm256_set1_pd(min_t),
+      [&](std::size_t k, __m256d, __m256d, __m256d) { return _mm256_set1_pd(origin.plane_numerators[k]); },
+      triangle_rays, searches, box);
 }
 
 // prepare_shared_origin_bundle_avx2 for four of its rays.
@@ -651,6 +670,35 @@ void traverse_bundle(const SceneBvh& bvh, const Ray* rays, const TriangleRay* tr
 }
 
 }  // namespace
+
+bool prepare_four_rays_avx2(const SceneBvh& bvh, const Ray* rays, const double* min_t, TriangleRay* triangle_rays,
+                            Search* searches, BoxRay* box_rays) {
+  if (bvh.nodes.empty() || !bvh.loose.empty()) return false;
+  for (int r = 0; r < lanes; ++r)
+    if (!(min_t[r] >= 0) || !(min_t[r] <= 0x1p1000) || !origin_is_sound(bvh, rays[r].origin)) return false;
+  // intersect_plane's numerator per ray: (point - origin) . normal, component by component.
+  const auto plane_numerator = [&](std::size_t k, __m256d ox, __m256d oy, __m256d oz) {
+    const Plane& plane = bvh.planes[k].plane;
+    return dot_with(plane.normal, _mm256_sub_pd(_mm256_set1_pd(plane.point[0]), ox),
+                    _mm256_sub_pd(_mm256_set1_pd(plane.point[1]), oy), _mm256_sub_pd(_mm256_set1_pd(plane.point[2]), oz));
+  };
+  FourBoxRays box;
+  if (!prepare_four_rays_with(bvh, rays, _mm256_loadu_pd(min_t), plane_numerator, triangle_rays, searches, box))
+    return false;
+  alignas(32) double scaled_of[3][lanes], reciprocal_of[3][lanes];
+  for (int axis = 0; axis < 3; ++axis) {
+    _mm256_store_pd(scaled_of[axis], box.scaled[axis]);
+    _mm256_store_pd(reciprocal_of[axis], box.reciprocal[axis]);
+  }
+  for (int r = 0; r < lanes; ++r) {
+    const double scaled_r[3] = {scaled_of[0][r], scaled_of[1][r], scaled_of[2][r]};
+    const double reciprocal_r[3] = {reciprocal_of[0][r], reciprocal_of[1][r], reciprocal_of[2][r]};
+    float below[3], above[3];
+    make_origin_brackets(rays[r].origin, below, above);
+    make_box_ray_from(scaled_r, reciprocal_r, below, above, min_t[r], box.exponents[r], box_rays[r]);
+  }
+  return true;
+}
 
 bool prepare_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin& origin, int count, const Ray* rays,
                                        double min_t, TriangleRay* triangle_rays, Search* searches, BoxRay* box_rays) {

@@ -273,6 +273,14 @@ inline constexpr int interleaved_rays = 8;
 void traverse_interleaved_avx2(const SceneBvh& bvh, int count, const Ray* rays, const TriangleRay* triangle_rays,
                                const double* min_t, Search* searches, const BoxRay* box_rays);
 
+// prepare_ray for four rays with their own origins and min_t, the divisions and plane
+// tests side by side (AVX2 only): each ray gets exactly what prepare_ray gives it, and
+// needs its walk. Returns false when some ray or the scene needs prepare_ray itself (an
+// unsound origin or direction, a zero direction, min_t out of range, loose primitives,
+// an empty tree); the outputs are then unfinished and prepare_ray must redo them.
+bool prepare_four_rays_avx2(const SceneBvh& bvh, const Ray* rays, const double* min_t, TriangleRay* triangle_rays,
+                            Search* searches, BoxRay* box_rays);
+
 // prepare_ray for the rays of a bundle (count: small_bundle or large_bundle) that
 // start at origin.origin bit for bit, with their divisions and plane tests side by
 // side, four at a time (AVX2 only): each ray gets exactly what prepare_ray gives it.

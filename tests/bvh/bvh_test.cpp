@@ -500,6 +500,55 @@ TEST(Bvh, SharedEyeBundles) {
   EXPECT_GT(plane_hits, 100);
 }
 
+// The batch form with every ray's own origin and min_t, on a tree small enough for single
+// walks and one big enough for interleaved walks: rays are set up four at a time side by
+// side (their own plane numerators, brackets and min_t), and every ray must match
+// first_hit bit for bit. Planes in front of and behind the mesh, two of them equal, and
+// rays from a plane's own surface (t = 0) and from far away.
+TEST(Bvh, BatchFormWithOwnOriginsAndMinT) {
+  const Plane floor{{0, 0, -1}, {0, 0, 1}};
+  bool interleaved = false;
+  for (const Mesh& mesh : {make_torus_knot(2, 3, 1, 0.3, 300, 16), make_height_field(150, 5)}) {
+    const Scene scene = scene_of({Plane{{-2, 0, 0}, {1, 0, 0}}, mesh, floor, Plane{{0, 0, -1}, {0, 0, 2}},
+                                  Sphere{{0.5, 0.5, 0.5}, 0.3}, Plane{{0, -1, 0}, {0.6, 0.8, 0}}, floor});
+    const SceneBvh bvh = build_scene_bvh(scene);
+    interleaved = interleaved || bvh.nodes.size() * sizeof(BvhNode) + bvh.packets.size() * sizeof(BvhPacket) > (2u << 20);
+    std::vector<Ray> rays = random_rays(2000, Vector3d(-3, -3, -3), Vector3d(3, 3, 3), &mesh, 12);
+    const std::vector<Ray> far = random_rays(200, Vector3d(-300, -300, -300), Vector3d(300, 300, 300), nullptr, 13);
+    rays.insert(rays.end(), far.begin(), far.end());
+    for (int k = 0; k < 64; ++k) rays.push_back(Ray{Vector3d(0.1 * k - 3, 0.05 * k, -1), Vector3d(0.3, -0.2, 1)});
+    std::mt19937 generator(14);
+    const double choices[] = {0.0, 1e-3, 0.5, 1.0, 2.0, 0.0};
+    std::vector<double> min_t(rays.size());
+    for (double& m : min_t) m = choices[generator() % std::size(choices)];
+    std::vector<std::optional<PreliminaryHit>> found(rays.size());
+    constexpr std::size_t chunk = 29;  // groups of eight, then fours and single rays at a chunk's end
+    for (std::size_t first = 0; first < rays.size(); first += chunk) {
+      const std::size_t size = std::min(chunk, rays.size() - first);
+      intersect_scene_bvh(bvh, std::span(rays).subspan(first, size), std::span(min_t).subspan(first, size),
+                          std::span(found).subspan(first, size));
+    }
+    int failures = 0, plane_hits = 0, hits = 0;
+    for (std::size_t k = 0; k < rays.size() && failures < 5; ++k) {
+      const auto expected = first_hit(scene, rays[k], min_t[k]);
+      bool same = expected.has_value() == found[k].has_value();
+      if (same && expected) {
+        ++hits;
+        plane_hits += std::holds_alternative<Plane>(scene.objects[expected->object]);
+        same = expected->object == found[k]->object && expected->triangle == found[k]->triangle &&
+               bits(expected->t) == bits(found[k]->t);
+      }
+      if (!same) {
+        ++failures;
+        ADD_FAILURE() << "ray " << k << " min_t " << min_t[k] << " differs from first_hit";
+      }
+    }
+    EXPECT_GT(plane_hits, 300);
+    EXPECT_GT(hits - plane_hits, 500);
+  }
+  EXPECT_TRUE(interleaved) << "the height field's tree should be big enough for interleaved walks";
+}
+
 // Blocks of 4 x 4 pixels, as the renderer traces them, through first_hits_bvh: bundles
 // of sixteen rays that share slabs (the interval test over their reciprocals, then
 // per child), and bundles whose rays go different ways along an axis (per-ray
