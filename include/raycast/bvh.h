@@ -128,6 +128,23 @@ std::optional<PreliminaryHit> intersect_scene_bvh(const SceneBvh& bvh, const Ray
 void intersect_scene_bvh(const SceneBvh& bvh, std::span<const Ray> rays, std::span<const double> min_t,
                          std::span<std::optional<PreliminaryHit>> hits);
 
+// Where a first hit's triangle is in the tree: its packet and lane; packet is null when
+// the hit is not a triangle in the tree (a plane, a sphere, a loose primitive, a miss).
+struct BvhTriangleRef {
+  const BvhPacket* packet = nullptr;
+  int lane = 0;
+};
+
+// The corners of the triangle at ref (packet not null), in the scene's listed order: the
+// scene's own corners bit for bit, read from the packet (already in cache after the hit)
+// rather than from the mesh.
+std::array<Eigen::Vector3d, 3> listed_corners(const SceneBvh& bvh, BvhTriangleRef ref);
+
+// The batch form with each hit's place in the tree (refs[k] for rays[k]), so that a
+// caller can complete the hits (normal, barycentrics) from the tree's corners.
+void intersect_scene_bvh(const SceneBvh& bvh, std::span<const Ray> rays, std::span<const double> min_t,
+                         std::span<std::optional<PreliminaryHit>> hits, std::span<BvhTriangleRef> refs);
+
 // The first hits of four rays at once, each exactly what intersect_scene_bvh
 // returns for it; faster when the rays are coherent (neighbouring pixels), since
 // the bundle fetches each node once and tests it for all four.
@@ -163,6 +180,10 @@ std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh
 // has just read, not from the scene. Throws std::invalid_argument when hits is shorter than rays.
 void first_hits_bvh(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& origin, std::span<const Ray> rays,
                     double min_t, std::span<std::optional<Hit>> hits);
+
+// The same with each hit's place in the tree (refs[k] for rays[k]; see BvhTriangleRef).
+void first_hits_bvh(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& origin, std::span<const Ray> rays,
+                    double min_t, std::span<std::optional<Hit>> hits, std::span<BvhTriangleRef> refs);
 
 // Bytes held by the acceleration structure (nodes, primitives, lists).
 std::size_t bvh_memory_bytes(const SceneBvh& bvh);

@@ -119,6 +119,7 @@ def assert_bit_identical(a, b):
     np.testing.assert_array_equal(a.primitive, b.primitive)
     np.testing.assert_array_equal(bits(a.t), bits(b.t))
     np.testing.assert_array_equal(bits(a.normal), bits(b.normal))
+    np.testing.assert_array_equal(bits(a.uv), bits(b.uv))
 
 
 @pytest.mark.parametrize("name", course_scene_names())

@@ -245,12 +245,23 @@ std::optional<PreliminaryHit> intersect_scene_bvh(const SceneBvh& bvh, const Ray
   return result_of(search);
 }
 
-void intersect_scene_bvh(const SceneBvh& bvh, std::span<const Ray> rays, std::span<const double> min_t,
-                         std::span<std::optional<PreliminaryHit>> hits) {
+namespace {
+
+BvhTriangleRef ref_of(const Search& search) {
+  return search.found ? BvhTriangleRef{search.best_packet, search.best_lane} : BvhTriangleRef{};
+}
+
+// The batch form; refs, when given, gets each hit's place in the tree.
+void intersect_batch(const SceneBvh& bvh, std::span<const Ray> rays, std::span<const double> min_t,
+                     std::span<std::optional<PreliminaryHit>> hits, BvhTriangleRef* refs) {
   if (min_t.size() != rays.size() || hits.size() != rays.size())
     throw std::invalid_argument("intersect_scene_bvh: rays, min_t and hits differ in size");
   if (chosen_kernel() != TraversalKernel::avx2 || bvh.nodes.empty() || !bvh.loose.empty()) {
-    for (std::size_t k = 0; k < rays.size(); ++k) hits[k] = intersect_scene_bvh(bvh, rays[k], min_t[k]);
+    // (No refs here: these hits are completed from the scene.)
+    for (std::size_t k = 0; k < rays.size(); ++k) {
+      hits[k] = intersect_scene_bvh(bvh, rays[k], min_t[k]);
+      if (refs) refs[k] = {};
+    }
     return;
   }
 #ifdef RAYCAST_HAVE_SIMD_KERNELS
@@ -281,8 +292,10 @@ void intersect_scene_bvh(const SceneBvh& bvh, std::span<const Ray> rays, std::sp
       searches[walking] = Search{};
       if (prepare_ray(bvh, rays[k], min_t[k], triangle_rays[walking], searches[walking], box_rays[walking]))
         walk_rays[walking] = rays[k], walk_min_t[walking] = min_t[k], index[walking++] = k;
-      else
+      else {
         hits[k] = result_of(searches[walking]);
+        if (refs) refs[k] = ref_of(searches[walking]);
+      }
       ++k;
     }
     if (interleave) {
@@ -292,9 +305,38 @@ void intersect_scene_bvh(const SceneBvh& bvh, std::span<const Ray> rays, std::sp
       for (int w = 0; w < walking; ++w)
         detail::traverse_avx2(bvh, walk_rays[w], triangle_rays[w], walk_min_t[w], searches[w], box_rays[w]);
     }
-    for (int w = 0; w < walking; ++w) hits[index[w]] = result_of(searches[w]);
+    for (int w = 0; w < walking; ++w) {
+      hits[index[w]] = result_of(searches[w]);
+      if (refs) refs[index[w]] = ref_of(searches[w]);
+    }
   }
 #endif
+}
+
+}  // namespace
+
+void intersect_scene_bvh(const SceneBvh& bvh, std::span<const Ray> rays, std::span<const double> min_t,
+                         std::span<std::optional<PreliminaryHit>> hits) {
+  intersect_batch(bvh, rays, min_t, hits, nullptr);
+}
+
+void intersect_scene_bvh(const SceneBvh& bvh, std::span<const Ray> rays, std::span<const double> min_t,
+                         std::span<std::optional<PreliminaryHit>> hits, std::span<BvhTriangleRef> refs) {
+  if (refs.size() != rays.size()) throw std::invalid_argument("intersect_scene_bvh: rays and refs differ in size");
+  intersect_batch(bvh, rays, min_t, hits, refs.data());
+}
+
+std::array<Eigen::Vector3d, 3> listed_corners(const SceneBvh& bvh, BvhTriangleRef ref) {
+  // The packet holds the corners in canonical order; corner_orders says where each was listed.
+  const BvhPacket& packet = *ref.packet;
+  const int lane = ref.lane;
+  const unsigned order = bvh.corner_orders[static_cast<std::size_t>(&packet - bvh.packets.data()) * bvh_packet_width +
+                                           static_cast<std::size_t>(lane)];
+  std::array<Eigen::Vector3d, 3> listed;
+  listed[order & 3] = Eigen::Vector3d(packet.a[0][lane], packet.a[1][lane], packet.a[2][lane]);
+  listed[order >> 2 & 3] = Eigen::Vector3d(packet.b[0][lane], packet.b[1][lane], packet.b[2][lane]);
+  listed[order >> 4 & 3] = Eigen::Vector3d(packet.c[0][lane], packet.c[1][lane], packet.c[2][lane]);
+  return listed;
 }
 
 BvhOrigin make_bvh_origin(const SceneBvh& bvh, const Eigen::Vector3d& origin) {
@@ -366,16 +408,9 @@ std::optional<Hit> complete_search(const Scene& scene, const SceneBvh& bvh, cons
   if (!search.found) return std::nullopt;
   const PreliminaryHit found{search.best_t, search.best_object, search.best_triangle};
   if (search.best_packet == nullptr) return complete_hit(scene, ray, found);
-  // The scene's corners in the scene's (listed) order, put back from the packet's
-  // canonical order: the same normal bits as triangle_normal on the scene's triangle.
-  const BvhPacket& packet = *search.best_packet;
-  const int lane = search.best_lane;
-  const unsigned order = bvh.corner_orders[static_cast<std::size_t>(&packet - bvh.packets.data()) * bvh_packet_width +
-                                           static_cast<std::size_t>(lane)];
-  Eigen::Vector3d listed[3];
-  listed[order & 3] = Eigen::Vector3d(packet.a[0][lane], packet.a[1][lane], packet.a[2][lane]);
-  listed[order >> 2 & 3] = Eigen::Vector3d(packet.b[0][lane], packet.b[1][lane], packet.b[2][lane]);
-  listed[order >> 4 & 3] = Eigen::Vector3d(packet.c[0][lane], packet.c[1][lane], packet.c[2][lane]);
+  // The scene's corners in the listed order, from the packet: the same normal bits as
+  // triangle_normal on the scene's triangle.
+  const auto listed = listed_corners(bvh, BvhTriangleRef{search.best_packet, search.best_lane});
   return Hit{found.object, found.triangle, found.t, triangle_normal(listed[0], listed[1], listed[2])};
 }
 
@@ -418,9 +453,12 @@ std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh
   return hits;
 }
 
-void first_hits_bvh(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& origin, std::span<const Ray> rays,
-                    double min_t, std::span<std::optional<Hit>> hits) {
+namespace {
+
+void first_hits(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& origin, std::span<const Ray> rays,
+                double min_t, std::span<std::optional<Hit>> hits, BvhTriangleRef* refs) {
   if (hits.size() < rays.size()) throw std::invalid_argument("first_hits_bvh: fewer hits than rays");
+  if (refs) std::fill_n(refs, rays.size(), BvhTriangleRef{});
   if (bvh.nodes.empty() && bvh.loose.empty()) {
     first_hits_of_planes(bvh, origin, rays, min_t, hits);
     return;
@@ -433,6 +471,7 @@ void first_hits_bvh(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& or
       // Neighbouring pixels often hit the same triangle: the same corners give the same
       // normal bits, so the previous ray's normal is copied rather than recomputed.
       const Search& search = searches[r];
+      if (refs) refs[first + r] = ref_of(search);
       if (r > 0 && search.found && search.best_packet != nullptr && search.best_packet == searches[r - 1].best_packet &&
           search.best_lane == searches[r - 1].best_lane) {
         hits[first + r] = Hit{search.best_object, search.best_triangle, search.best_t, hits[first + r - 1]->normal};
@@ -443,12 +482,28 @@ void first_hits_bvh(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& or
   }
   for (; first + 4 <= rays.size(); first += 4) {
     trace_bundle(bvh, origin, {rays[first], rays[first + 1], rays[first + 2], rays[first + 3]}, min_t, searches);
-    for (int r = 0; r < 4; ++r) hits[first + r] = complete_search(scene, bvh, rays[first + r], searches[r]);
+    for (int r = 0; r < 4; ++r) {
+      hits[first + r] = complete_search(scene, bvh, rays[first + r], searches[r]);
+      if (refs) refs[first + r] = ref_of(searches[r]);
+    }
   }
   for (; first < rays.size(); ++first) {
     const auto found = intersect_scene_bvh(bvh, rays[first], min_t);
     hits[first] = found ? std::optional<Hit>(complete_hit(scene, rays[first], *found)) : std::nullopt;
   }
+}
+
+}  // namespace
+
+void first_hits_bvh(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& origin, std::span<const Ray> rays,
+                    double min_t, std::span<std::optional<Hit>> hits) {
+  first_hits(scene, bvh, origin, rays, min_t, hits, nullptr);
+}
+
+void first_hits_bvh(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& origin, std::span<const Ray> rays,
+                    double min_t, std::span<std::optional<Hit>> hits, std::span<BvhTriangleRef> refs) {
+  if (refs.size() < rays.size()) throw std::invalid_argument("first_hits_bvh: fewer refs than rays");
+  first_hits(scene, bvh, origin, rays, min_t, hits, refs.data());
 }
 
 std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh& bvh,

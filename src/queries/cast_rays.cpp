@@ -13,6 +13,7 @@
 
 #include "raycast/barycentric.h"
 #include "raycast/limits.h"
+#include "raycast/triangle.h"
 
 namespace raycast {
 
@@ -32,9 +33,10 @@ std::array<Eigen::Vector3d, 3> hit_corners(const Scene& scene, const Hit& hit) {
   return {mesh.vertices[corners[0]], mesh.vertices[corners[1]], mesh.vertices[corners[2]]};
 }
 
-// Writes ray k's result: its hit if it lies within t_max, else a miss.
-void store(const Scene& scene, const RayBatch& batch, std::size_t k, const Ray& ray,
-           const std::optional<Hit>& hit, const HitArrays& out) {
+// Writes ray k's result: its hit if it lies within t_max, else a miss. A triangle's
+// corners come from the tree when ref has them (the same bits, already in cache).
+void store(const Scene& scene, const SceneBvh& bvh, const RayBatch& batch, std::size_t k, const Ray& ray,
+           const std::optional<Hit>& hit, BvhTriangleRef ref, const HitArrays& out) {
   if (!hit || !(hit->t <= batch.max_t(k))) {
     out.t[k] = std::numeric_limits<double>::infinity();
     out.object[k] = -1;
@@ -49,7 +51,7 @@ void store(const Scene& scene, const RayBatch& batch, std::size_t k, const Ray& 
   Eigen::Vector2d uv(0, 0);
   if (!std::holds_alternative<Sphere>(scene.objects[hit->object]) &&
       !std::holds_alternative<Plane>(scene.objects[hit->object])) {
-    const auto corners = hit_corners(scene, *hit);
+    const auto corners = ref.packet != nullptr ? listed_corners(bvh, ref) : hit_corners(scene, *hit);
     uv = triangle_barycentrics(corners[0], corners[1], corners[2], ray);
   }
   out.uv[2 * k] = uv.x();
@@ -70,19 +72,31 @@ class GroupTracer {
 
   void trace(const std::size_t* indices, std::size_t n) {
     for (std::size_t r = 0; r < n; ++r) rays_[r] = batch_.ray(indices[r]);
+    const std::span<BvhTriangleRef> refs(refs_.data(), n);
     if (accelerator_ == Accelerator::exhaustive) {
       for (std::size_t r = 0; r < n; ++r) hits_[r] = first_hit(scene_, rays_[r], batch_.min_t(indices[r]));
+      std::ranges::fill(refs, BvhTriangleRef{});
     } else if (shared_origin_ && batch_.t_min_stride == 0) {
-      first_hits_bvh(scene_, bvh_, *shared_origin_, std::span<const Ray>(rays_.data(), n), batch_.min_t(0), hits_);
+      first_hits_bvh(scene_, bvh_, *shared_origin_, std::span<const Ray>(rays_.data(), n), batch_.min_t(0), hits_, refs);
     } else {
       // Any rays: the batch form, which interleaves the walks on big trees.
       for (std::size_t r = 0; r < n; ++r) min_t_[r] = batch_.min_t(indices[r]);
       intersect_scene_bvh(bvh_, std::span<const Ray>(rays_.data(), n), std::span<const double>(min_t_.data(), n),
-                          std::span(found_.data(), n));
-      for (std::size_t r = 0; r < n; ++r)
-        hits_[r] = found_[r] ? std::optional<Hit>(complete_hit(scene_, rays_[r], *found_[r])) : std::nullopt;
+                          std::span(found_.data(), n), refs);
+      for (std::size_t r = 0; r < n; ++r) {
+        if (!found_[r]) {
+          hits_[r] = std::nullopt;
+        } else if (refs[r].packet != nullptr) {
+          // A triangle of the tree: its normal from the tree's corners (triangle_normal's bits).
+          const auto corners = listed_corners(bvh_, refs[r]);
+          hits_[r] = Hit{found_[r]->object, found_[r]->triangle, found_[r]->t,
+                         triangle_normal(corners[0], corners[1], corners[2])};
+        } else {
+          hits_[r] = complete_hit(scene_, rays_[r], *found_[r]);
+        }
+      }
     }
-    for (std::size_t r = 0; r < n; ++r) store(scene_, batch_, indices[r], rays_[r], hits_[r], out_);
+    for (std::size_t r = 0; r < n; ++r) store(scene_, bvh_, batch_, indices[r], rays_[r], hits_[r], refs_[r], out_);
   }
 
  private:
@@ -96,6 +110,7 @@ class GroupTracer {
   std::array<std::optional<Hit>, group_size> hits_;
   std::array<double, group_size> min_t_;
   std::array<std::optional<PreliminaryHit>, group_size> found_;
+  std::array<BvhTriangleRef, group_size> refs_;
 };
 
 bool cancelled(const CancelFlag* cancel) { return cancel && cancel->load(std::memory_order_relaxed); }
