@@ -54,6 +54,16 @@ inline constexpr double contains_direction[3] = {0.4811252243246881, 0.598885075
 void contains(const Scene& scene, const SceneBvh& bvh, const double* points, std::size_t count, int object,
               std::uint8_t* out, const CancelFlag* cancel = nullptr);
 
+// The check contains makes first: throws std::invalid_argument, saying why, unless
+// scene.objects[object] is a closed mesh. It welds the mesh's vertices (a pass over the
+// whole mesh), so a caller that asks about one mesh many times may make it once.
+void require_closed_mesh(const Scene& scene, int object);
+
+// contains without require_closed_mesh, for a caller that has made that check on this
+// very object already (an object does not change once it is in a scene).
+void contains_in_checked_mesh(const Scene& scene, const SceneBvh& bvh, const double* points, std::size_t count,
+                              int object, std::uint8_t* out, const CancelFlag* cancel = nullptr);
+
 // Whether every edge of the mesh is shared by exactly two triangles, which run it
 // in opposite directions, by vertex index: distinct vertices at the same position
 // are distinct (weld them first), and a triangle that repeats a vertex, or an

@@ -320,7 +320,9 @@ class Scene:
             points: (..., 3), float64 or float32.
             object: the index of a closed mesh: every edge shared by exactly two triangles
                 that run it in opposite directions, vertices matched by position (so an STL
-                file, which lists every corner anew, is closed when its surface is).
+                file, which lists every corner anew, is closed when its surface is). The
+                check welds the mesh's vertices once, at the first call for that object;
+                later calls reuse its verdict (objects never change once added).
 
         Returns:
             bool array of the points' leading shape.

@@ -269,7 +269,8 @@ void bind_scene(nb::module_& m) {
                if (object < 0 || static_cast<std::size_t>(object) >= h.scene.objects.size())
                  throw std::invalid_argument("object: no object " + std::to_string(object) + " in a scene of " +
                                              std::to_string(h.scene.objects.size()));
-               raycast::contains(h.scene, h.current_bvh(), points.data(), n, object, out, cancel);
+               h.require_closed_mesh(object);
+               raycast::contains_in_checked_mesh(h.scene, h.current_bvh(), points.data(), n, object, out, cancel);
              });
              return array;
            },

@@ -5,8 +5,10 @@
 #include <mutex>
 #include <shared_mutex>
 #include <utility>
+#include <vector>
 
 #include "raycast/bvh.h"
+#include "raycast/ray_queries.h"
 #include "raycast/scene.h"
 
 namespace raycast_python {
@@ -26,6 +28,21 @@ struct SceneHandle {
     if (!bvh) bvh = std::make_unique<raycast::SceneBvh>(raycast::build_scene_bvh(scene));
     return *bvh;
   }
+
+  // raycast::require_closed_mesh, made once per object: objects never change once added,
+  // so a verdict of closed stands (a mesh found open is checked, and refused, every time).
+  // Call with objects_lock held, shared.
+  void require_closed_mesh(int object) {
+    std::lock_guard lock(closed_lock);
+    if (closed.size() < scene.objects.size()) closed.resize(scene.objects.size(), false);
+    if (closed[static_cast<std::size_t>(object)]) return;
+    raycast::require_closed_mesh(scene, object);
+    closed[static_cast<std::size_t>(object)] = true;
+  }
+
+ private:
+  std::mutex closed_lock;
+  std::vector<bool> closed;  // per object: found closed
 };
 
 }  // namespace raycast_python

@@ -141,6 +141,16 @@ def test_contains_refuses_a_mesh_that_is_not_closed():
         scene.contains([[0, 0, 0]], 7)
     with pytest.raises(ValueError, match="points: point 1 has a component that is not finite"):
         scene.contains([[0, 0, 0], [0, np.nan, 0]], 0)
+    # The verdict is the object's own and is kept per object: the open mesh is refused
+    # again after a closed one is added and asked about (twice, the second time from
+    # the remembered check), and the closed one answers alike both times.
+    scene.add_mesh(vertices, faces)
+    points = [[0, 0, 0], [0.2, 0.1, 0.3], [2, 0, 0]]
+    first = scene.contains(points, 2)
+    np.testing.assert_array_equal(first, [1, 1, 0])
+    np.testing.assert_array_equal(scene.contains(points, 2), first)
+    with pytest.raises(ValueError, match="closed"):
+        scene.contains([[0, 0, 0]], 0)
 
 
 def test_contains_with_rays_aimed_at_vertices():

@@ -49,8 +49,9 @@ const char* kind_of(const Object& object) {
   return "a mesh";
 }
 
-// The mesh that contains asks about, or std::invalid_argument saying why there is none.
-const Mesh& closed_mesh(const Scene& scene, int object) {
+}  // namespace
+
+void require_closed_mesh(const Scene& scene, int object) {
   const std::string name = "contains: object " + std::to_string(object);
   if (object < 0 || static_cast<std::size_t>(object) >= scene.objects.size())
     throw std::invalid_argument(name + ": no such object (the scene has " + std::to_string(scene.objects.size()) +
@@ -62,10 +63,7 @@ const Mesh& closed_mesh(const Scene& scene, int object) {
   if (!is_closed(weld_vertices(*mesh)))
     throw std::invalid_argument(name + ": mesh is not closed (every edge must be shared by exactly two triangles "
                                        "of opposite orientation, vertices matched by position)");
-  return *mesh;
 }
-
-}  // namespace
 
 void occluded(const SceneBvh& bvh, const RayBatch& rays, std::uint8_t* out, const CancelFlag* cancel) {
   for_each_chunk(rays.count, cancel, [&](std::size_t first, std::size_t last) {
@@ -116,7 +114,12 @@ IntersectionList list_intersections(const SceneBvh& bvh, const RayBatch& rays, c
 
 void contains(const Scene& scene, const SceneBvh& bvh, const double* points, std::size_t count, int object,
               std::uint8_t* out, const CancelFlag* cancel) {
-  closed_mesh(scene, object);
+  require_closed_mesh(scene, object);
+  contains_in_checked_mesh(scene, bvh, points, count, object, out, cancel);
+}
+
+void contains_in_checked_mesh(const Scene&, const SceneBvh& bvh, const double* points, std::size_t count, int object,
+                              std::uint8_t* out, const CancelFlag* cancel) {
   const Eigen::Vector3d direction(contains_direction[0], contains_direction[1], contains_direction[2]);
   // t > 0: the smallest positive double as t_min, since the range is inclusive.
   const double t_min = std::numeric_limits<double>::denorm_min();
