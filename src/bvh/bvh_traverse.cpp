@@ -256,12 +256,19 @@ void intersect_batch(const SceneBvh& bvh, std::span<const Ray> rays, std::span<c
                      std::span<std::optional<PreliminaryHit>> hits, BvhTriangleRef* refs) {
   if (min_t.size() != rays.size() || hits.size() != rays.size())
     throw std::invalid_argument("intersect_scene_bvh: rays, min_t and hits differ in size");
+  if (refs) std::fill_n(refs, rays.size(), BvhTriangleRef{});
+#ifdef RAYCAST_HAVE_SIMD_KERNELS
+  if (bvh.nodes.empty() && bvh.loose.empty() && chosen_kernel() == TraversalKernel::avx2) {
+    // Planes alone (or nothing): four rays at a time side by side, the rest one by one.
+    std::size_t k = 0;
+    for (; k + 4 <= rays.size(); k += 4) detail::nearest_planes_avx2(bvh, rays.data() + k, min_t.data() + k, hits.data() + k);
+    for (; k < rays.size(); ++k) hits[k] = intersect_scene_bvh(bvh, rays[k], min_t[k]);
+    return;
+  }
+#endif
   if (chosen_kernel() != TraversalKernel::avx2 || bvh.nodes.empty() || !bvh.loose.empty()) {
     // (No refs here: these hits are completed from the scene.)
-    for (std::size_t k = 0; k < rays.size(); ++k) {
-      hits[k] = intersect_scene_bvh(bvh, rays[k], min_t[k]);
-      if (refs) refs[k] = {};
-    }
+    for (std::size_t k = 0; k < rays.size(); ++k) hits[k] = intersect_scene_bvh(bvh, rays[k], min_t[k]);
     return;
   }
 #ifdef RAYCAST_HAVE_SIMD_KERNELS

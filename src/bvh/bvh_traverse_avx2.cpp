@@ -223,6 +223,41 @@ __m256d dot_with(const Eigen::Vector3d& n, __m256d x, __m256d y, __m256d z) {
                        _mm256_mul_pd(z, _mm256_set1_pd(n[2])));
 }
 
+// intersect_plane for four rays on every plane (lane r for ray r): its denominator
+// (Eigen's dot: (x nx + y ny) + z nz), the numerator plane_numerator(k, ox, oy, oz) gives
+// (point - origin) . normal, the division and the conditions; each ray's nearest plane
+// hit is kept, the lower object on equal t. Object -1 in a lane without a plane hit.
+template <typename PlaneNumerator>
+void nearest_plane_hits(const SceneBvh& bvh, const Ray* rays, __m256d dx, __m256d dy, __m256d dz, __m256d min_t_vector,
+                        const PlaneNumerator& plane_numerator, __m256d& best_t, __m256d& best_object) {
+  const __m256d zero = _mm256_setzero_pd();
+  best_t = _mm256_set1_pd(std::numeric_limits<double>::infinity()), best_object = _mm256_set1_pd(-1);
+  if (bvh.planes.empty()) return;
+  const __m256d ox = _mm256_setr_pd(rays[0].origin[0], rays[1].origin[0], rays[2].origin[0], rays[3].origin[0]);
+  const __m256d oy = _mm256_setr_pd(rays[0].origin[1], rays[1].origin[1], rays[2].origin[1], rays[3].origin[1]);
+  const __m256d oz = _mm256_setr_pd(rays[0].origin[2], rays[1].origin[2], rays[2].origin[2], rays[3].origin[2]);
+  for (std::size_t k = 0; k < bvh.planes.size(); ++k) {
+    const Eigen::Vector3d& n = bvh.planes[k].plane.normal;
+    const __m256d object = _mm256_set1_pd(bvh.planes[k].object);
+    const __m256d denominator = dot_with(n, dx, dy, dz);
+    const __m256d t = _mm256_div_pd(plane_numerator(k, ox, oy, oz), denominator);
+    const __m256d hit = _mm256_and_pd(_mm256_cmp_pd(denominator, zero, _CMP_NEQ_OQ), _mm256_cmp_pd(t, min_t_vector, _CMP_GE_OQ));
+    const __m256d tie_won = _mm256_and_pd(_mm256_cmp_pd(t, best_t, _CMP_EQ_OQ), _mm256_cmp_pd(object, best_object, _CMP_LT_OQ));
+    const __m256d better = _mm256_and_pd(
+        hit, _mm256_or_pd(_mm256_or_pd(_mm256_cmp_pd(best_object, zero, _CMP_LT_OQ), _mm256_cmp_pd(t, best_t, _CMP_LT_OQ)),
+                          tie_won));
+    best_t = _mm256_blendv_pd(best_t, t, better);
+    best_object = _mm256_blendv_pd(best_object, object, better);
+  }
+}
+
+// intersect_plane's numerator (point - origin) . normal of plane k for four origins, component by component.
+__m256d own_plane_numerators(const SceneBvh& bvh, std::size_t k, __m256d ox, __m256d oy, __m256d oz) {
+  const Plane& plane = bvh.planes[k].plane;
+  return dot_with(plane.normal, _mm256_sub_pd(_mm256_set1_pd(plane.point[0]), ox),
+                  _mm256_sub_pd(_mm256_set1_pd(plane.point[1]), oy), _mm256_sub_pd(_mm256_set1_pd(plane.point[2]), oz));
+}
+
 // What prepare_four_rays leaves for the box tests of four rays: the box-space
 // directions and their reciprocals (lane r for ray r), the box exponents, and the
 // triangle tests' axis choice as bit masks (bit r for ray r).
@@ -290,26 +325,8 @@ bool prepare_four_rays_with(const SceneBvh& bvh, const Ray* rays, __m256d min_t_
   int* exponents = box.exponents;
   for (int r = 0; r < lanes; ++r) exponents[r] = box_exponent(largest_of[r]);
 
-  // The planes: intersect_plane's denominator (Eigen's dot: (x nx + y ny) + z nz), its
-  // division and conditions per ray, keeping each ray's nearest plane hit (lower index on ties).
-  const __m256d zero = _mm256_setzero_pd();
-  __m256d best_t = _mm256_set1_pd(std::numeric_limits<double>::infinity()), best_object = _mm256_set1_pd(-1);
-  const __m256d ox = _mm256_setr_pd(rays[0].origin[0], rays[1].origin[0], rays[2].origin[0], rays[3].origin[0]);
-  const __m256d oy = _mm256_setr_pd(rays[0].origin[1], rays[1].origin[1], rays[2].origin[1], rays[3].origin[1]);
-  const __m256d oz = _mm256_setr_pd(rays[0].origin[2], rays[1].origin[2], rays[2].origin[2], rays[3].origin[2]);
-  for (std::size_t k = 0; k < bvh.planes.size(); ++k) {
-    const Eigen::Vector3d& n = bvh.planes[k].plane.normal;
-    const __m256d object = _mm256_set1_pd(bvh.planes[k].object);
-    const __m256d denominator = dot_with(n, dx, dy, dz);
-    const __m256d t = _mm256_div_pd(plane_numerator(k, ox, oy, oz), denominator);
-    const __m256d hit = _mm256_and_pd(_mm256_cmp_pd(denominator, zero, _CMP_NEQ_OQ), _mm256_cmp_pd(t, min_t_vector, _CMP_GE_OQ));
-    const __m256d tie_won = _mm256_and_pd(_mm256_cmp_pd(t, best_t, _CMP_EQ_OQ), _mm256_cmp_pd(object, best_object, _CMP_LT_OQ));
-    const __m256d better = _mm256_and_pd(
-        hit, _mm256_or_pd(_mm256_or_pd(_mm256_cmp_pd(best_object, zero, _CMP_LT_OQ), _mm256_cmp_pd(t, best_t, _CMP_LT_OQ)),
-                          tie_won));
-    best_t = _mm256_blendv_pd(best_t, t, better);
-    best_object = _mm256_blendv_pd(best_object, object, better);
-  }
+  __m256d best_t, best_object;
+  nearest_plane_hits(bvh, rays, dx, dy, dz, min_t_vector, plane_numerator, best_t, best_object);
   alignas(32) double plane_t[lanes], plane_object[lanes];
   _mm256_store_pd(plane_t, best_t);
   _mm256_store_pd(plane_object, best_object);
@@ -676,11 +693,8 @@ bool prepare_four_rays_avx2(const SceneBvh& bvh, const Ray* rays, const double* 
   if (bvh.nodes.empty() || !bvh.loose.empty()) return false;
   for (int r = 0; r < lanes; ++r)
     if (!(min_t[r] >= 0) || !(min_t[r] <= 0x1p1000) || !origin_is_sound(bvh, rays[r].origin)) return false;
-  // intersect_plane's numerator per ray: (point - origin) . normal, component by component.
   const auto plane_numerator = [&](std::size_t k, __m256d ox, __m256d oy, __m256d oz) {
-    const Plane& plane = bvh.planes[k].plane;
-    return dot_with(plane.normal, _mm256_sub_pd(_mm256_set1_pd(plane.point[0]), ox),
-                    _mm256_sub_pd(_mm256_set1_pd(plane.point[1]), oy), _mm256_sub_pd(_mm256_set1_pd(plane.point[2]), oz));
+    return own_plane_numerators(bvh, k, ox, oy, oz);
   };
   FourBoxRays box;
   if (!prepare_four_rays_with(bvh, rays, _mm256_loadu_pd(min_t), plane_numerator, triangle_rays, searches, box))
@@ -698,6 +712,23 @@ bool prepare_four_rays_avx2(const SceneBvh& bvh, const Ray* rays, const double* 
     make_box_ray_from(scaled_r, reciprocal_r, below, above, min_t[r], box.exponents[r], box_rays[r]);
   }
   return true;
+}
+
+void nearest_planes_avx2(const SceneBvh& bvh, const Ray* rays, const double* min_t, std::optional<PreliminaryHit>* hits) {
+  const __m256d dx = _mm256_setr_pd(rays[0].direction[0], rays[1].direction[0], rays[2].direction[0], rays[3].direction[0]);
+  const __m256d dy = _mm256_setr_pd(rays[0].direction[1], rays[1].direction[1], rays[2].direction[1], rays[3].direction[1]);
+  const __m256d dz = _mm256_setr_pd(rays[0].direction[2], rays[1].direction[2], rays[2].direction[2], rays[3].direction[2]);
+  __m256d best_t, best_object;
+  nearest_plane_hits(
+      bvh, rays, dx, dy, dz, _mm256_loadu_pd(min_t),
+      [&](std::size_t k, __m256d ox, __m256d oy, __m256d oz) { return own_plane_numerators(bvh, k, ox, oy, oz); },
+      best_t, best_object);
+  alignas(32) double t[lanes], object[lanes];
+  _mm256_store_pd(t, best_t);
+  _mm256_store_pd(object, best_object);
+  for (int r = 0; r < lanes; ++r)
+    hits[r] = object[r] >= 0 ? std::optional<PreliminaryHit>(PreliminaryHit{t[r], static_cast<int>(object[r]), -1})
+                             : std::nullopt;
 }
 
 bool prepare_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin& origin, int count, const Ray* rays,

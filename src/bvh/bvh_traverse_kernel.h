@@ -281,6 +281,11 @@ void traverse_interleaved_avx2(const SceneBvh& bvh, int count, const Ray* rays, 
 bool prepare_four_rays_avx2(const SceneBvh& bvh, const Ray* rays, const double* min_t, TriangleRay* triangle_rays,
                             Search* searches, BoxRay* box_rays);
 
+// The first hits of four rays (any origins, directions and min_t) in a scene of planes
+// alone, side by side (AVX2 only): for each, intersect_plane on every plane, the nearest
+// kept and the lower object on equal t, as intersect_scene_bvh finds it.
+void nearest_planes_avx2(const SceneBvh& bvh, const Ray* rays, const double* min_t, std::optional<PreliminaryHit>* hits);
+
 // prepare_ray for the rays of a bundle (count: small_bundle or large_bundle) that
 // start at origin.origin bit for bit, with their divisions and plane tests side by
 // side, four at a time (AVX2 only): each ray gets exactly what prepare_ray gives it.

@@ -507,13 +507,20 @@ TEST(Bvh, SharedEyeBundles) {
 // rays from a plane's own surface (t = 0) and from far away.
 TEST(Bvh, BatchFormWithOwnOriginsAndMinT) {
   const Plane floor{{0, 0, -1}, {0, 0, 1}};
+  const std::vector<Object> planes = {Plane{{-2, 0, 0}, {1, 0, 0}}, floor, Plane{{0, 0, -1}, {0, 0, 2}},
+                                      Plane{{0, -1, 0}, {0.6, 0.8, 0}}, floor};
   bool interleaved = false;
-  for (const Mesh& mesh : {make_torus_knot(2, 3, 1, 0.3, 300, 16), make_height_field(150, 5)}) {
-    const Scene scene = scene_of({Plane{{-2, 0, 0}, {1, 0, 0}}, mesh, floor, Plane{{0, 0, -1}, {0, 0, 2}},
-                                  Sphere{{0.5, 0.5, 0.5}, 0.3}, Plane{{0, -1, 0}, {0.6, 0.8, 0}}, floor});
+  // A small tree, one big enough for interleaved walks, and planes alone (no tree).
+  for (const Mesh& mesh : {make_torus_knot(2, 3, 1, 0.3, 300, 16), make_height_field(150, 5), Mesh{}}) {
+    std::vector<Object> objects = planes;
+    if (!mesh.triangles.empty()) {
+      objects.insert(objects.begin() + 1, mesh);
+      objects.push_back(Sphere{{0.5, 0.5, 0.5}, 0.3});
+    }
+    const Scene scene = scene_of(objects);
     const SceneBvh bvh = build_scene_bvh(scene);
     interleaved = interleaved || bvh.nodes.size() * sizeof(BvhNode) + bvh.packets.size() * sizeof(BvhPacket) > (2u << 20);
-    std::vector<Ray> rays = random_rays(2000, Vector3d(-3, -3, -3), Vector3d(3, 3, 3), &mesh, 12);
+    std::vector<Ray> rays = random_rays(2000, Vector3d(-3, -3, -3), Vector3d(3, 3, 3), mesh.triangles.empty() ? nullptr : &mesh, 12);
     const std::vector<Ray> far = random_rays(200, Vector3d(-300, -300, -300), Vector3d(300, 300, 300), nullptr, 13);
     rays.insert(rays.end(), far.begin(), far.end());
     for (int k = 0; k < 64; ++k) rays.push_back(Ray{Vector3d(0.1 * k - 3, 0.05 * k, -1), Vector3d(0.3, -0.2, 1)});
@@ -544,7 +551,7 @@ TEST(Bvh, BatchFormWithOwnOriginsAndMinT) {
       }
     }
     EXPECT_GT(plane_hits, 300);
-    EXPECT_GT(hits - plane_hits, 500);
+    if (!mesh.triangles.empty()) EXPECT_GT(hits - plane_hits, 500);
   }
   EXPECT_TRUE(interleaved) << "the height field's tree should be big enough for interleaved walks";
 }
