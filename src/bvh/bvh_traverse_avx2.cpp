@@ -352,11 +352,10 @@ bool prepare_four_rays(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* 
       triangle_rays, searches, box);
 }
 
-// prepare_shared_origin_bundle_avx2 for four of its rays.
-bool prepare_four(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays, double min_t,
-                  TriangleRay* triangle_rays, Search* searches, BoxRay* box_rays) {
-  FourBoxRays box;
-  if (!prepare_four_rays(bvh, origin, rays, min_t, triangle_rays, searches, box)) return false;
+// Each of four rays' box ray (make_box_ray_from) from the side-by-side set-up, with
+// its min_t and the origin brackets brackets(r, below, above) gives ray r.
+template <typename Brackets>
+void make_four_box_rays(const FourBoxRays& box, const double* min_t, const Brackets& brackets, BoxRay* box_rays) {
   alignas(32) double scaled_of[3][lanes], reciprocal_of[3][lanes];
   for (int axis = 0; axis < 3; ++axis) {
     _mm256_store_pd(scaled_of[axis], box.scaled[axis]);
@@ -365,8 +364,22 @@ bool prepare_four(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays,
   for (int r = 0; r < lanes; ++r) {
     const double scaled_r[3] = {scaled_of[0][r], scaled_of[1][r], scaled_of[2][r]};
     const double reciprocal_r[3] = {reciprocal_of[0][r], reciprocal_of[1][r], reciprocal_of[2][r]};
-    make_box_ray_from(scaled_r, reciprocal_r, origin.below, origin.above, min_t, box.exponents[r], box_rays[r]);
+    float below[3], above[3];
+    brackets(r, below, above);
+    make_box_ray_from(scaled_r, reciprocal_r, below, above, min_t[r], box.exponents[r], box_rays[r]);
   }
+}
+
+// prepare_shared_origin_bundle_avx2 for four of its rays.
+bool prepare_four(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays, double min_t,
+                  TriangleRay* triangle_rays, Search* searches, BoxRay* box_rays) {
+  FourBoxRays box;
+  if (!prepare_four_rays(bvh, origin, rays, min_t, triangle_rays, searches, box)) return false;
+  const double min_ts[lanes] = {min_t, min_t, min_t, min_t};
+  make_four_box_rays(box, min_ts, [&](int, float* below, float* above) {
+    std::copy_n(origin.below, 3, below);
+    std::copy_n(origin.above, 3, above);
+  }, box_rays);
   return true;
 }
 
@@ -699,18 +712,9 @@ bool prepare_four_rays_avx2(const SceneBvh& bvh, const Ray* rays, const double* 
   FourBoxRays box;
   if (!prepare_four_rays_with(bvh, rays, _mm256_loadu_pd(min_t), plane_numerator, triangle_rays, searches, box))
     return false;
-  alignas(32) double scaled_of[3][lanes], reciprocal_of[3][lanes];
-  for (int axis = 0; axis < 3; ++axis) {
-    _mm256_store_pd(scaled_of[axis], box.scaled[axis]);
-    _mm256_store_pd(reciprocal_of[axis], box.reciprocal[axis]);
-  }
-  for (int r = 0; r < lanes; ++r) {
-    const double scaled_r[3] = {scaled_of[0][r], scaled_of[1][r], scaled_of[2][r]};
-    const double reciprocal_r[3] = {reciprocal_of[0][r], reciprocal_of[1][r], reciprocal_of[2][r]};
-    float below[3], above[3];
+  make_four_box_rays(box, min_t, [&](int r, float* below, float* above) {
     make_origin_brackets(rays[r].origin, below, above);
-    make_box_ray_from(scaled_r, reciprocal_r, below, above, min_t[r], box.exponents[r], box_rays[r]);
-  }
+  }, box_rays);
   return true;
 }
 
