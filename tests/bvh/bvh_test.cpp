@@ -551,7 +551,9 @@ TEST(Bvh, BatchFormWithOwnOriginsAndMinT) {
       }
     }
     EXPECT_GT(plane_hits, 300);
-    if (!mesh.triangles.empty()) EXPECT_GT(hits - plane_hits, 500);
+    if (!mesh.triangles.empty()) {
+      EXPECT_GT(hits - plane_hits, 500);
+    }
   }
   EXPECT_TRUE(interleaved) << "the height field's tree should be big enough for interleaved walks";
 }
