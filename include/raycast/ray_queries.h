@@ -60,9 +60,9 @@ void contains(const Scene& scene, const SceneBvh& bvh, const double* points, std
 void require_closed_mesh(const Scene& scene, int object);
 
 // contains without require_closed_mesh, for a caller that has made that check on this
-// very object already (an object does not change once it is in a scene).
-void contains_in_checked_mesh(const Scene& scene, const SceneBvh& bvh, const double* points, std::size_t count,
-                              int object, std::uint8_t* out, const CancelFlag* cancel = nullptr);
+// very object of the scene bvh was built from (an object does not change once added).
+void contains_in_checked_mesh(const SceneBvh& bvh, const double* points, std::size_t count, int object,
+                              std::uint8_t* out, const CancelFlag* cancel = nullptr);
 
 // Whether every edge of the mesh is shared by exactly two triangles, which run it
 // in opposite directions, by vertex index: distinct vertices at the same position

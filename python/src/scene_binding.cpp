@@ -270,7 +270,7 @@ void bind_scene(nb::module_& m) {
                  throw std::invalid_argument("object: no object " + std::to_string(object) + " in a scene of " +
                                              std::to_string(h.scene.objects.size()));
                h.require_closed_mesh(object);
-               raycast::contains_in_checked_mesh(h.scene, h.current_bvh(), points.data(), n, object, out, cancel);
+               raycast::contains_in_checked_mesh(h.current_bvh(), points.data(), n, object, out, cancel);
              });
              return array;
            },

@@ -251,27 +251,21 @@ BvhTriangleRef ref_of(const Search& search) {
   return search.found ? BvhTriangleRef{search.best_packet, search.best_lane} : BvhTriangleRef{};
 }
 
-// The batch form; refs, when given, gets each hit's place in the tree.
-void intersect_batch(const SceneBvh& bvh, std::span<const Ray> rays, std::span<const double> min_t,
-                     std::span<std::optional<PreliminaryHit>> hits, BvhTriangleRef* refs) {
-  if (min_t.size() != rays.size() || hits.size() != rays.size())
-    throw std::invalid_argument("intersect_scene_bvh: rays, min_t and hits differ in size");
+#ifdef RAYCAST_HAVE_SIMD_KERNELS
+// The batch form on a scene of planes alone (or nothing): four rays at a time side by
+// side, the rest one by one. No hit is a triangle of the tree.
+void nearest_planes_batch_avx2(const SceneBvh& bvh, std::span<const Ray> rays, std::span<const double> min_t,
+                               std::span<std::optional<PreliminaryHit>> hits, BvhTriangleRef* refs) {
+  std::size_t k = 0;
+  for (; k + 4 <= rays.size(); k += 4) detail::nearest_planes_avx2(bvh, rays.data() + k, min_t.data() + k, hits.data() + k);
+  for (; k < rays.size(); ++k) hits[k] = intersect_scene_bvh(bvh, rays[k], min_t[k]);
   if (refs) std::fill_n(refs, rays.size(), BvhTriangleRef{});
-#ifdef RAYCAST_HAVE_SIMD_KERNELS
-  if (bvh.nodes.empty() && bvh.loose.empty() && chosen_kernel() == TraversalKernel::avx2) {
-    // Planes alone (or nothing): four rays at a time side by side, the rest one by one.
-    std::size_t k = 0;
-    for (; k + 4 <= rays.size(); k += 4) detail::nearest_planes_avx2(bvh, rays.data() + k, min_t.data() + k, hits.data() + k);
-    for (; k < rays.size(); ++k) hits[k] = intersect_scene_bvh(bvh, rays[k], min_t[k]);
-    return;
-  }
-#endif
-  if (chosen_kernel() != TraversalKernel::avx2 || bvh.nodes.empty() || !bvh.loose.empty()) {
-    // (No refs here: these hits are completed from the scene.)
-    for (std::size_t k = 0; k < rays.size(); ++k) hits[k] = intersect_scene_bvh(bvh, rays[k], min_t[k]);
-    return;
-  }
-#ifdef RAYCAST_HAVE_SIMD_KERNELS
+}
+
+// The batch form with the AVX2 kernel on a tree without loose primitives: rays set up
+// four at a time side by side where they allow it, then walked, interleaved on big trees.
+void walk_batch_avx2(const SceneBvh& bvh, std::span<const Ray> rays, std::span<const double> min_t,
+                     std::span<std::optional<PreliminaryHit>> hits, BvhTriangleRef* refs) {
   // Interleaving pays where walks wait for memory: trees bigger than a core's L2
   // cache (2 MiB on the machine measured). Below that it only adds work, so each
   // ray walks alone.
@@ -297,9 +291,9 @@ void intersect_batch(const SceneBvh& bvh, std::span<const Ray> rays, std::span<c
         continue;
       }
       searches[walking] = Search{};
-      if (prepare_ray(bvh, rays[k], min_t[k], triangle_rays[walking], searches[walking], box_rays[walking]))
+      if (prepare_ray(bvh, rays[k], min_t[k], triangle_rays[walking], searches[walking], box_rays[walking])) {
         walk_rays[walking] = rays[k], walk_min_t[walking] = min_t[k], index[walking++] = k;
-      else {
+      } else {
         hits[k] = result_of(searches[walking]);
         if (refs) refs[k] = ref_of(searches[walking]);
       }
@@ -317,7 +311,26 @@ void intersect_batch(const SceneBvh& bvh, std::span<const Ray> rays, std::span<c
       if (refs) refs[index[w]] = ref_of(searches[w]);
     }
   }
+}
 #endif
+
+// The batch form; refs, when given, gets each hit's place in the tree.
+void intersect_batch(const SceneBvh& bvh, std::span<const Ray> rays, std::span<const double> min_t,
+                     std::span<std::optional<PreliminaryHit>> hits, BvhTriangleRef* refs) {
+  if (min_t.size() != rays.size() || hits.size() != rays.size())
+    throw std::invalid_argument("intersect_scene_bvh: rays, min_t and hits differ in size");
+#ifdef RAYCAST_HAVE_SIMD_KERNELS
+  if (chosen_kernel() == TraversalKernel::avx2 && bvh.loose.empty()) {
+    if (bvh.nodes.empty())
+      nearest_planes_batch_avx2(bvh, rays, min_t, hits, refs);
+    else
+      walk_batch_avx2(bvh, rays, min_t, hits, refs);
+    return;
+  }
+#endif
+  // Any kernel, any scene: one ray at a time (no refs: these hits are completed from the scene).
+  for (std::size_t k = 0; k < rays.size(); ++k) hits[k] = intersect_scene_bvh(bvh, rays[k], min_t[k]);
+  if (refs) std::fill_n(refs, rays.size(), BvhTriangleRef{});
 }
 
 }  // namespace
@@ -465,26 +478,27 @@ namespace {
 void first_hits(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& origin, std::span<const Ray> rays,
                 double min_t, std::span<std::optional<Hit>> hits, BvhTriangleRef* refs) {
   if (hits.size() < rays.size()) throw std::invalid_argument("first_hits_bvh: fewer hits than rays");
-  if (refs) std::fill_n(refs, rays.size(), BvhTriangleRef{});
   if (bvh.nodes.empty() && bvh.loose.empty()) {
     first_hits_of_planes(bvh, origin, rays, min_t, hits);
+    if (refs) std::fill_n(refs, rays.size(), BvhTriangleRef{});
     return;
   }
   std::size_t first = 0;
   Search searches[16];
   for (; first + 16 <= rays.size(); first += 16) {
     trace_large_bundle(bvh, origin, rays.data() + first, min_t, searches);
+    BvhTriangleRef previous;  // the previous ray's triangle (packet null: none)
     for (int r = 0; r < 16; ++r) {
       // Neighbouring pixels often hit the same triangle: the same corners give the same
       // normal bits, so the previous ray's normal is copied rather than recomputed.
       const Search& search = searches[r];
-      if (refs) refs[first + r] = ref_of(search);
-      if (r > 0 && search.found && search.best_packet != nullptr && search.best_packet == searches[r - 1].best_packet &&
-          search.best_lane == searches[r - 1].best_lane) {
+      const BvhTriangleRef ref = ref_of(search);
+      if (refs) refs[first + r] = ref;
+      if (ref.packet != nullptr && ref.packet == previous.packet && ref.lane == previous.lane)
         hits[first + r] = Hit{search.best_object, search.best_triangle, search.best_t, hits[first + r - 1]->normal};
-        continue;
-      }
-      hits[first + r] = complete_search(scene, bvh, rays[first + r], search);
+      else
+        hits[first + r] = complete_search(scene, bvh, rays[first + r], search);
+      previous = ref;
     }
   }
   for (; first + 4 <= rays.size(); first += 4) {
@@ -497,6 +511,7 @@ void first_hits(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& origin
   for (; first < rays.size(); ++first) {
     const auto found = intersect_scene_bvh(bvh, rays[first], min_t);
     hits[first] = found ? std::optional<Hit>(complete_hit(scene, rays[first], *found)) : std::nullopt;
+    if (refs) refs[first] = {};
   }
 }
 

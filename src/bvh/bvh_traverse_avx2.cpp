@@ -217,6 +217,14 @@ namespace {
 // The number of rays set up side by side (the double lanes of an AVX2 register).
 constexpr int lanes = 4;
 
+// Component axis of four rays' origins or directions, side by side (lane r for ray r).
+__m256d origins_along(const Ray* rays, int axis) {
+  return _mm256_setr_pd(rays[0].origin[axis], rays[1].origin[axis], rays[2].origin[axis], rays[3].origin[axis]);
+}
+__m256d directions_along(const Ray* rays, int axis) {
+  return _mm256_setr_pd(rays[0].direction[axis], rays[1].direction[axis], rays[2].direction[axis], rays[3].direction[axis]);
+}
+
 // Eigen's dot product v . n of four vectors (side by side) with n: (x nx + y ny) + z nz.
 __m256d dot_with(const Eigen::Vector3d& n, __m256d x, __m256d y, __m256d z) {
   return _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(x, _mm256_set1_pd(n[0])), _mm256_mul_pd(y, _mm256_set1_pd(n[1]))),
@@ -224,23 +232,19 @@ __m256d dot_with(const Eigen::Vector3d& n, __m256d x, __m256d y, __m256d z) {
 }
 
 // intersect_plane for four rays on every plane (lane r for ray r): its denominator
-// (Eigen's dot: (x nx + y ny) + z nz), the numerator plane_numerator(k, ox, oy, oz) gives
-// (point - origin) . normal, the division and the conditions; each ray's nearest plane
+// (Eigen's dot: (x nx + y ny) + z nz), the numerator plane_numerator(k) gives (point -
+// origin) . normal of plane k for the four rays, the division and the conditions; each ray's nearest plane
 // hit is kept, the lower object on equal t. Object -1 in a lane without a plane hit.
 template <typename PlaneNumerator>
-void nearest_plane_hits(const SceneBvh& bvh, const Ray* rays, __m256d dx, __m256d dy, __m256d dz, __m256d min_t_vector,
+void nearest_plane_hits(const SceneBvh& bvh, __m256d dx, __m256d dy, __m256d dz, __m256d min_t_vector,
                         const PlaneNumerator& plane_numerator, __m256d& best_t, __m256d& best_object) {
   const __m256d zero = _mm256_setzero_pd();
   best_t = _mm256_set1_pd(std::numeric_limits<double>::infinity()), best_object = _mm256_set1_pd(-1);
-  if (bvh.planes.empty()) return;
-  const __m256d ox = _mm256_setr_pd(rays[0].origin[0], rays[1].origin[0], rays[2].origin[0], rays[3].origin[0]);
-  const __m256d oy = _mm256_setr_pd(rays[0].origin[1], rays[1].origin[1], rays[2].origin[1], rays[3].origin[1]);
-  const __m256d oz = _mm256_setr_pd(rays[0].origin[2], rays[1].origin[2], rays[2].origin[2], rays[3].origin[2]);
   for (std::size_t k = 0; k < bvh.planes.size(); ++k) {
     const Eigen::Vector3d& n = bvh.planes[k].plane.normal;
     const __m256d object = _mm256_set1_pd(bvh.planes[k].object);
     const __m256d denominator = dot_with(n, dx, dy, dz);
-    const __m256d t = _mm256_div_pd(plane_numerator(k, ox, oy, oz), denominator);
+    const __m256d t = _mm256_div_pd(plane_numerator(k), denominator);
     const __m256d hit = _mm256_and_pd(_mm256_cmp_pd(denominator, zero, _CMP_NEQ_OQ), _mm256_cmp_pd(t, min_t_vector, _CMP_GE_OQ));
     const __m256d tie_won = _mm256_and_pd(_mm256_cmp_pd(t, best_t, _CMP_EQ_OQ), _mm256_cmp_pd(object, best_object, _CMP_LT_OQ));
     const __m256d better = _mm256_and_pd(
@@ -251,12 +255,19 @@ void nearest_plane_hits(const SceneBvh& bvh, const Ray* rays, __m256d dx, __m256
   }
 }
 
-// intersect_plane's numerator (point - origin) . normal of plane k for four origins, component by component.
-__m256d own_plane_numerators(const SceneBvh& bvh, std::size_t k, __m256d ox, __m256d oy, __m256d oz) {
-  const Plane& plane = bvh.planes[k].plane;
-  return dot_with(plane.normal, _mm256_sub_pd(_mm256_set1_pd(plane.point[0]), ox),
-                  _mm256_sub_pd(_mm256_set1_pd(plane.point[1]), oy), _mm256_sub_pd(_mm256_set1_pd(plane.point[2]), oz));
-}
+// intersect_plane's numerator (point - origin) . normal of plane k for four rays with
+// their own origins, component by component (nearest_plane_hits' plane_numerator).
+struct OwnPlaneNumerators {
+  OwnPlaneNumerators(const SceneBvh& bvh_in, const Ray* rays)
+      : bvh(bvh_in), ox(origins_along(rays, 0)), oy(origins_along(rays, 1)), oz(origins_along(rays, 2)) {}
+  const SceneBvh& bvh;
+  __m256d ox, oy, oz;
+  __m256d operator()(std::size_t k) const {
+    const Plane& plane = bvh.planes[k].plane;
+    return dot_with(plane.normal, _mm256_sub_pd(_mm256_set1_pd(plane.point[0]), ox),
+                    _mm256_sub_pd(_mm256_set1_pd(plane.point[1]), oy), _mm256_sub_pd(_mm256_set1_pd(plane.point[2]), oz));
+  }
+};
 
 // What prepare_four_rays leaves for the box tests of four rays: the box-space
 // directions and their reciprocals (lane r for ray r), the box exponents, and the
@@ -271,15 +282,15 @@ struct FourBoxRays {
 // the triangle rays and searches (planes offered) are finished, the box tests'
 // values left in `box` for the caller to lay out.
 //
-// plane_numerator(k, ox, oy, oz) gives intersect_plane's numerator (point - origin) . normal of
-// plane k for the four rays (their origins' coordinates side by side); min_t is each ray's.
+// plane_numerator(k) gives intersect_plane's numerator (point - origin) . normal of plane k
+// for the four rays; min_t is each ray's.
 template <typename PlaneNumerator>
 bool prepare_four_rays_with(const SceneBvh& bvh, const Ray* rays, __m256d min_t_vector, const PlaneNumerator& plane_numerator,
                             TriangleRay* triangle_rays, Search* searches, FourBoxRays& box) {
   // The four rays' direction components side by side, lane r for ray r.
-  const __m256d dx = _mm256_setr_pd(rays[0].direction[0], rays[1].direction[0], rays[2].direction[0], rays[3].direction[0]);
-  const __m256d dy = _mm256_setr_pd(rays[0].direction[1], rays[1].direction[1], rays[2].direction[1], rays[3].direction[1]);
-  const __m256d dz = _mm256_setr_pd(rays[0].direction[2], rays[1].direction[2], rays[2].direction[2], rays[3].direction[2]);
+  const __m256d dx = directions_along(rays, 0);
+  const __m256d dy = directions_along(rays, 1);
+  const __m256d dz = directions_along(rays, 2);
   // What prepare_ray checks per ray: a finite direction whose largest component is in
   // [2^-1000, 2^1000] (then it is not zero and the float walk is sound). NaN fails every comparison.
   const __m256d sign = _mm256_set1_pd(-0.0), huge = _mm256_set1_pd(0x1p1000);
@@ -326,7 +337,7 @@ bool prepare_four_rays_with(const SceneBvh& bvh, const Ray* rays, __m256d min_t_
   for (int r = 0; r < lanes; ++r) exponents[r] = box_exponent(largest_of[r]);
 
   __m256d best_t, best_object;
-  nearest_plane_hits(bvh, rays, dx, dy, dz, min_t_vector, plane_numerator, best_t, best_object);
+  nearest_plane_hits(bvh, dx, dy, dz, min_t_vector, plane_numerator, best_t, best_object);
   alignas(32) double plane_t[lanes], plane_object[lanes];
   _mm256_store_pd(plane_t, best_t);
   _mm256_store_pd(plane_object, best_object);
@@ -348,7 +359,7 @@ bool prepare_four_rays(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* 
                        TriangleRay* triangle_rays, Search* searches, FourBoxRays& box) {
   return prepare_four_rays_with(
       bvh, rays, _mm256_set1_pd(min_t),
-      [&](std::size_t k, __m256d, __m256d, __m256d) { return _mm256_set1_pd(origin.plane_numerators[k]); },
+      [&](std::size_t k) { return _mm256_set1_pd(origin.plane_numerators[k]); },
       triangle_rays, searches, box);
 }
 
@@ -706,11 +717,8 @@ bool prepare_four_rays_avx2(const SceneBvh& bvh, const Ray* rays, const double* 
   if (bvh.nodes.empty() || !bvh.loose.empty()) return false;
   for (int r = 0; r < lanes; ++r)
     if (!(min_t[r] >= 0) || !(min_t[r] <= 0x1p1000) || !origin_is_sound(bvh, rays[r].origin)) return false;
-  const auto plane_numerator = [&](std::size_t k, __m256d ox, __m256d oy, __m256d oz) {
-    return own_plane_numerators(bvh, k, ox, oy, oz);
-  };
   FourBoxRays box;
-  if (!prepare_four_rays_with(bvh, rays, _mm256_loadu_pd(min_t), plane_numerator, triangle_rays, searches, box))
+  if (!prepare_four_rays_with(bvh, rays, _mm256_loadu_pd(min_t), OwnPlaneNumerators(bvh, rays), triangle_rays, searches, box))
     return false;
   make_four_box_rays(box, min_t, [&](int r, float* below, float* above) {
     make_origin_brackets(rays[r].origin, below, above);
@@ -719,14 +727,11 @@ bool prepare_four_rays_avx2(const SceneBvh& bvh, const Ray* rays, const double* 
 }
 
 void nearest_planes_avx2(const SceneBvh& bvh, const Ray* rays, const double* min_t, std::optional<PreliminaryHit>* hits) {
-  const __m256d dx = _mm256_setr_pd(rays[0].direction[0], rays[1].direction[0], rays[2].direction[0], rays[3].direction[0]);
-  const __m256d dy = _mm256_setr_pd(rays[0].direction[1], rays[1].direction[1], rays[2].direction[1], rays[3].direction[1]);
-  const __m256d dz = _mm256_setr_pd(rays[0].direction[2], rays[1].direction[2], rays[2].direction[2], rays[3].direction[2]);
+  const __m256d dx = directions_along(rays, 0);
+  const __m256d dy = directions_along(rays, 1);
+  const __m256d dz = directions_along(rays, 2);
   __m256d best_t, best_object;
-  nearest_plane_hits(
-      bvh, rays, dx, dy, dz, _mm256_loadu_pd(min_t),
-      [&](std::size_t k, __m256d ox, __m256d oy, __m256d oz) { return own_plane_numerators(bvh, k, ox, oy, oz); },
-      best_t, best_object);
+  nearest_plane_hits(bvh, dx, dy, dz, _mm256_loadu_pd(min_t), OwnPlaneNumerators(bvh, rays), best_t, best_object);
   alignas(32) double t[lanes], object[lanes];
   _mm256_store_pd(t, best_t);
   _mm256_store_pd(object, best_object);

@@ -115,10 +115,10 @@ IntersectionList list_intersections(const SceneBvh& bvh, const RayBatch& rays, c
 void contains(const Scene& scene, const SceneBvh& bvh, const double* points, std::size_t count, int object,
               std::uint8_t* out, const CancelFlag* cancel) {
   require_closed_mesh(scene, object);
-  contains_in_checked_mesh(scene, bvh, points, count, object, out, cancel);
+  contains_in_checked_mesh(bvh, points, count, object, out, cancel);
 }
 
-void contains_in_checked_mesh(const Scene&, const SceneBvh& bvh, const double* points, std::size_t count, int object,
+void contains_in_checked_mesh(const SceneBvh& bvh, const double* points, std::size_t count, int object,
                               std::uint8_t* out, const CancelFlag* cancel) {
   const Eigen::Vector3d direction(contains_direction[0], contains_direction[1], contains_direction[2]);
   // t > 0: the smallest positive double as t_min, since the range is inclusive.
