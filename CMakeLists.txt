@@ -91,6 +91,8 @@ add_library(raycast::raycast ALIAS raycast)
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
   target_sources(raycast PRIVATE src/bvh/bvh_traverse_avx2.cpp)
   set_source_files_properties(src/bvh/bvh_traverse_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
+  target_sources(raycast PRIVATE src/bvh/bvh_leaf_avx512.cpp)
+  set_source_files_properties(src/bvh/bvh_leaf_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f;-mfma")
   target_compile_definitions(raycast PRIVATE RAYCAST_HAVE_SIMD_KERNELS)
 endif()
 target_include_directories(raycast PUBLIC

@@ -61,13 +61,15 @@ using detail::TriangleRay;
 using detail::TraversalKernel;
 
 // The best kernel tests allow (limit_traversal_kernel).
-std::atomic<TraversalKernel> kernel_limit{TraversalKernel::avx2};
+std::atomic<TraversalKernel> kernel_limit{TraversalKernel::avx512};
 
 // What the CPU offers, asked once (x86-64 builds only have the SIMD kernels).
 bool cpu_offers(TraversalKernel kernel) {
 #ifdef RAYCAST_HAVE_SIMD_KERNELS
   static const bool avx2 = __builtin_cpu_supports("avx2");
+  static const bool avx512 = avx2 && __builtin_cpu_supports("avx512f");
   switch (kernel) {
+    case TraversalKernel::avx512: return avx512;
     case TraversalKernel::avx2: return avx2;
     case TraversalKernel::generic: return true;
   }
@@ -80,9 +82,13 @@ bool cpu_offers(TraversalKernel kernel) {
 // The kernel to run: the best the CPU offers within the limit.
 TraversalKernel chosen_kernel() {
   const TraversalKernel limit = kernel_limit.load(std::memory_order_relaxed);
-  if (limit == TraversalKernel::avx2 && cpu_offers(TraversalKernel::avx2)) return TraversalKernel::avx2;
+  if (limit == TraversalKernel::avx512 && cpu_offers(TraversalKernel::avx512)) return TraversalKernel::avx512;
+  if (limit != TraversalKernel::generic && cpu_offers(TraversalKernel::avx2)) return TraversalKernel::avx2;
   return TraversalKernel::generic;
 }
+
+// Whether the AVX2 walk runs (the avx512 kernel is that walk with AVX-512 leaf tests).
+bool simd_walk() { return chosen_kernel() != TraversalKernel::generic; }
 
 }  // namespace
 
@@ -320,7 +326,7 @@ void intersect_batch(const SceneBvh& bvh, std::span<const Ray> rays, std::span<c
   if (min_t.size() != rays.size() || hits.size() != rays.size())
     throw std::invalid_argument("intersect_scene_bvh: rays, min_t and hits differ in size");
 #ifdef RAYCAST_HAVE_SIMD_KERNELS
-  if (chosen_kernel() == TraversalKernel::avx2 && bvh.loose.empty()) {
+  if (simd_walk() && bvh.loose.empty()) {
     if (bvh.nodes.empty())
       nearest_planes_batch_avx2(bvh, rays, min_t, hits, refs);
     else
@@ -381,7 +387,7 @@ void trace_bundle(const SceneBvh& bvh, const BvhOrigin& origin, const std::array
   bool walks[4];
 #ifdef RAYCAST_HAVE_SIMD_KERNELS
   // The usual bundle (four viewing rays, nothing unusual): set up side by side and walked.
-  if (chosen_kernel() == TraversalKernel::avx2 && all_start_at(rays.data(), 4, origin.origin) &&
+  if (simd_walk() && all_start_at(rays.data(), 4, origin.origin) &&
       detail::prepare_shared_origin_bundle_avx2(bvh, origin, 4, rays.data(), min_t, triangle_rays, searches,
                                                 box_rays)) {
     detail::traverse_bundle_avx2(bvh, 4, rays.data(), triangle_rays, min_t, searches, box_rays);
@@ -394,7 +400,7 @@ void trace_bundle(const SceneBvh& bvh, const BvhOrigin& origin, const std::array
     for (int r = 0; r < 4; ++r) walks[r] = prepare_ray(bvh, rays[r], min_t, triangle_rays[r], searches[r], box_rays[r]);
   }
 #ifdef RAYCAST_HAVE_SIMD_KERNELS
-  if (chosen_kernel() == TraversalKernel::avx2 && walks[0] && walks[1] && walks[2] && walks[3]) {
+  if (simd_walk() && walks[0] && walks[1] && walks[2] && walks[3]) {
     detail::traverse_bundle_avx2(bvh, 4, rays.data(), triangle_rays, min_t, searches, box_rays);
     return;
   }
@@ -410,8 +416,10 @@ void trace_large_bundle(const SceneBvh& bvh, const BvhOrigin& origin, const Ray*
 #ifdef RAYCAST_HAVE_SIMD_KERNELS
   TriangleRay triangle_rays[16];
   BoxRay box_rays[16];
-  if (chosen_kernel() == TraversalKernel::avx2 && all_start_at(rays, 16, origin.origin)) {
-    if (detail::trace_large_shared_origin_bundle_avx2(bvh, origin, rays, min_t, searches)) return;
+  if (simd_walk() && all_start_at(rays, 16, origin.origin)) {
+    if (detail::trace_large_shared_origin_bundle_avx2(bvh, origin, rays, min_t, searches,
+                                                      chosen_kernel() == TraversalKernel::avx512))
+      return;
     if (detail::prepare_shared_origin_bundle_avx2(bvh, origin, 16, rays, min_t, triangle_rays, searches, box_rays)) {
       detail::traverse_bundle_avx2(bvh, 16, rays, triangle_rays, min_t, searches, box_rays);
       return;

@@ -667,8 +667,24 @@ template <int bundle_size>
 struct BundleLeafTest {
   const Avx2LeafTest* leaf_tests;
   bool shared_corners;
+  // The rays laid out for the AVX-512 leaf test (sixteen rays with shared corners, on a
+  // CPU with AVX-512F), else null.
+  const SharedCornerRays* wide = nullptr;
+  Search* searches = nullptr;
+
+  // Whether the AVX-512 test is the cheaper for these active rays: it tests four
+  // triangles (one register each) per group of eight with a live ray, the AVX2 test
+  // one register of four triangles per live ray.
+  static bool wide_pays(unsigned active) {
+    const int groups_live = ((active & 0xff) != 0) + ((active >> 8) != 0);
+    return __builtin_popcount(active) > 4 * groups_live;
+  }
 
   void operator()(const BvhPacket* first, std::uint32_t count, unsigned active) const {
+    if (wide != nullptr && !(count & leaf_has_spheres) && wide_pays(active)) {
+      test_shared_corner_leaf_avx512(first, count, active, *wide, searches);
+      return;
+    }
     if (shared_corners && !(count & leaf_has_spheres)) {
       for (std::uint32_t k = 0; k < count; ++k) {
         const Avx2LeafTest::RelativePacket q = leaf_tests[0].relative_packet(first[k]);
@@ -751,7 +767,7 @@ bool prepare_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin& ori
 }
 
 bool trace_large_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays, double min_t,
-                                           Search* searches) {
+                                           Search* searches, bool wide_leaves) {
   if (!origin.sound || bvh.nodes.empty() || !bvh.loose.empty() || !(min_t >= 0) || !(min_t <= 0x1p1000))
     return false;
   constexpr int count = large_bundle, groups = large_bundle / 8;
@@ -788,7 +804,20 @@ bool trace_large_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin&
   const auto leaf_tests = make_leaf_tests(rays, triangle_rays, min_t, searches, std::make_index_sequence<count>());
   // Every ray starts at the origin bitwise (the caller checked) and none is parallel.
   const bool shared_corners = uniform(y_bits) && uniform(z_bits) && uniform(swap_bits);
-  walk_bundle<count>(bvh, searches, &slab_test, nullptr, BundleLeafTest<count>{leaf_tests.data(), shared_corners});
+  BundleLeafTest<count> leaf_test{leaf_tests.data(), shared_corners};
+  SharedCornerRays wide;
+  if (shared_corners && wide_leaves) {
+    for (int r = 0; r < count; ++r) {
+      wide.shear_x[r] = triangle_rays[r].shear_x, wide.shear_y[r] = triangle_rays[r].shear_y;
+      wide.shear_z[r] = triangle_rays[r].shear_z;
+    }
+    for (int axis = 0; axis < 3; ++axis) wide.origin[axis] = triangle_rays[0].origin[axis];
+    wide.kx = triangle_rays[0].kx, wide.ky = triangle_rays[0].ky, wide.kz = triangle_rays[0].kz;
+    wide.min_t = min_t;
+    leaf_test.wide = &wide;
+    leaf_test.searches = searches;
+  }
+  walk_bundle<count>(bvh, searches, &slab_test, nullptr, leaf_test);
   return true;
 }
 

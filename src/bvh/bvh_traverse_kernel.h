@@ -259,6 +259,21 @@ inline constexpr int large_bundle = 16;
 
 }  // namespace
 
+// The rays of a sixteen-ray bundle that share their origin bit for bit and their axis
+// order (kx, ky, kz), none parallel, as the AVX-512 leaf test reads them: each ray's shears in its lane.
+struct alignas(64) SharedCornerRays {
+  double shear_x[large_bundle], shear_y[large_bundle], shear_z[large_bundle];
+  double origin[3];
+  int kx, ky, kz;
+  double min_t;
+};
+
+// The exact test of count packets from first for the active rays of such a bundle
+// (bit r: ray r), eight rays per AVX-512 register, offering their hits to searches
+// exactly as Avx2LeafTest does (only call when the CPU has AVX-512F; no spheres).
+void test_shared_corner_leaf_avx512(const BvhPacket* first, std::uint32_t count, unsigned active,
+                                    const SharedCornerRays& rays, Search* searches);
+
 // The walk with 8-wide AVX2 box tests (only call when the CPU has AVX2).
 void traverse_avx2(const SceneBvh& bvh, const Ray& ray, const TriangleRay& triangle_ray, double min_t,
                    Search& search, const BoxRay& box_ray);
@@ -300,8 +315,10 @@ bool prepare_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin& ori
 // straight from the side-by-side set-up, never as per-ray box rays. Returns false,
 // before any walking, when the rays need the general path (as prepare_shared_origin_bundle_avx2)
 // or do not go the same way along every axis; the searches must then be redone.
+// With wide_leaves (only on a CPU with AVX-512F), leaves that most of the rays reach
+// take test_shared_corner_leaf_avx512.
 bool trace_large_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays, double min_t,
-                                           Search* searches);
+                                           Search* searches, bool wide_leaves);
 
 // The walk of a bundle of count rays (small_bundle or large_bundle) together, each
 // with its own box tests, thresholds and leaf tests (AVX2 only): every node is
@@ -309,15 +326,16 @@ bool trace_large_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin&
 void traverse_bundle_avx2(const SceneBvh& bvh, int count, const Ray* rays, const TriangleRay* triangle_rays,
                           double min_t, Search* searches, const BoxRay* box_rays);
 
-// The traversal kernels, best first.
-enum class TraversalKernel { avx2, generic };
+// The traversal kernels, best first: avx512 is the avx2 walk with AVX-512 leaf tests
+// for sixteen-ray bundles of viewing rays.
+enum class TraversalKernel { avx512, avx2, generic };
 
 // Whether this build and CPU can run a kernel.
 bool traversal_kernel_available(TraversalKernel kernel);
 
 // Makes the fast path use no kernel better than `kernel` (for tests, which check
 // that every kernel gives the same answers; not for production use). Call with
-// TraversalKernel::avx2 to restore the default (the best available).
+// TraversalKernel::avx512 to restore the default (the best available).
 void limit_traversal_kernel(TraversalKernel kernel);
 
 // The walk with plain scalar box tests, for any x86-64 (or other) CPU.

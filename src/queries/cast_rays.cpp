@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <limits>
 #include <optional>
@@ -115,26 +116,71 @@ class GroupTracer {
 
 bool cancelled(const CancelFlag* cancel) { return cancel && cancel->load(std::memory_order_relaxed); }
 
+// Whether ray k passes every check below (one verdict, no branch).
+bool usable_ray(const RayBatch& batch, std::size_t k) {
+  const double* o = batch.origins + k * batch.origin_stride;
+  const double* d = batch.directions + k * batch.direction_stride;
+  // |x| <= max_coordinate is false for NaN and infinities: usable_coordinate's verdict;
+  // low <= high is false when either is NaN.
+  const double low = batch.min_t(k), high = batch.max_t(k);
+  return (std::abs(o[0]) <= max_coordinate) & (std::abs(o[1]) <= max_coordinate) &
+         (std::abs(o[2]) <= max_coordinate) & (std::abs(d[0]) <= max_coordinate) &
+         (std::abs(d[1]) <= max_coordinate) & (std::abs(d[2]) <= max_coordinate) &
+         ((d[0] != 0) | (d[1] != 0) | (d[2] != 0)) & (low <= high);
+}
+
+// The same for rays first .. first + n - 1 of a batch whose directions lie end to end
+// (stride 3) and whose t range and origin are shared or end to end: flat loops over
+// the arrays, which the compiler vectorises.
+bool usable_contiguous_rays(const RayBatch& batch, std::size_t first, std::size_t n) {
+  unsigned bad = 0;
+  const double* d = batch.directions + 3 * first;
+  for (std::size_t i = 0; i < 3 * n; ++i) bad |= !(std::abs(d[i]) <= max_coordinate);
+  // A sum of magnitudes is zero only when all three are (no rounding down to 0 here).
+  for (std::size_t k = 0; k < n; ++k) bad |= (std::abs(d[3 * k]) + std::abs(d[3 * k + 1]) + std::abs(d[3 * k + 2])) == 0;
+  const double* o = batch.origins + first * batch.origin_stride;
+  for (std::size_t i = 0; i < (batch.origin_stride == 0 ? 3 : 3 * n); ++i) bad |= !(std::abs(o[i]) <= max_coordinate);
+  if (batch.t_min_stride == 0 && batch.t_max_stride == 0) return bad == 0 && batch.min_t(0) <= batch.max_t(0);
+  for (std::size_t k = first; k < first + n; ++k) bad |= !(batch.min_t(k) <= batch.max_t(k));
+  return bad == 0;
+}
+
 }  // namespace
 
 void check_ray_batch(const RayBatch& batch) {
   // In parallel: a check of 10 M rays should cost no more than a small part of casting them.
+  // Each range gets one verdict without a branch per ray; then the first failing range
+  // is walked ray by ray, so that the error names the batch's first bad ray whatever
+  // the threads did.
+  const bool contiguous = batch.direction_stride == 3 && (batch.origin_stride == 0 || batch.origin_stride == 3);
+  std::atomic<std::size_t> first_bad_range{batch.count};
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, batch.count, batch_grain),
                     [&](const tbb::blocked_range<std::size_t>& range) {
-    for (std::size_t k = range.begin(); k != range.end(); ++k) {
-      const double* o = batch.origins + k * batch.origin_stride;
-      const double* d = batch.directions + k * batch.direction_stride;
-      if (!(usable_coordinate(o[0]) && usable_coordinate(o[1]) && usable_coordinate(o[2])))
-        bad_ray("origins", k, "has a component that is not finite or exceeds 1e60 in magnitude");
-      if (!(usable_coordinate(d[0]) && usable_coordinate(d[1]) && usable_coordinate(d[2])))
-        bad_ray("directions", k, "has a component that is not finite or exceeds 1e60 in magnitude");
-      if (d[0] == 0 && d[1] == 0 && d[2] == 0) bad_ray("directions", k, "is the zero vector");
-      const double low = batch.min_t(k), high = batch.max_t(k);
-      if (std::isnan(low)) bad_ray("t_min", k, "is NaN");
-      if (std::isnan(high)) bad_ray("t_max", k, "is NaN");
-      if (low > high) bad_ray("t_min", k, "exceeds t_max");
+    bool usable;
+    if (contiguous) {
+      usable = usable_contiguous_rays(batch, range.begin(), range.size());
+    } else {
+      usable = true;
+      for (std::size_t k = range.begin(); k != range.end(); ++k) usable &= usable_ray(batch, k);
+    }
+    if (usable) return;
+    std::size_t seen = first_bad_range.load();
+    while (range.begin() < seen && !first_bad_range.compare_exchange_weak(seen, range.begin())) {
     }
   });
+  for (std::size_t k = first_bad_range.load(); k < batch.count; ++k) {
+    const double* o = batch.origins + k * batch.origin_stride;
+    const double* d = batch.directions + k * batch.direction_stride;
+    if (!(usable_coordinate(o[0]) && usable_coordinate(o[1]) && usable_coordinate(o[2])))
+      bad_ray("origins", k, "has a component that is not finite or exceeds 1e60 in magnitude");
+    if (!(usable_coordinate(d[0]) && usable_coordinate(d[1]) && usable_coordinate(d[2])))
+      bad_ray("directions", k, "has a component that is not finite or exceeds 1e60 in magnitude");
+    if (d[0] == 0 && d[1] == 0 && d[2] == 0) bad_ray("directions", k, "is the zero vector");
+    const double low = batch.min_t(k), high = batch.max_t(k);
+    if (std::isnan(low)) bad_ray("t_min", k, "is NaN");
+    if (std::isnan(high)) bad_ray("t_max", k, "is NaN");
+    if (low > high) bad_ray("t_min", k, "exceeds t_max");
+  }
 }
 
 void cast_rays(const Scene& scene, const SceneBvh& bvh, const RayBatch& batch, const HitArrays& out,

@@ -318,10 +318,11 @@ void expect_same_hits_with_kernel(detail::TraversalKernel kernel, const std::str
   detail::limit_traversal_kernel(kernel);
   expect_same_hits_on_mesh(make_torus_knot(2, 3, 1, 0.25, 300, 16), name);
   expect_same_hits_on_mesh(make_height_field(60, 7), name + " height field");
-  detail::limit_traversal_kernel(detail::TraversalKernel::avx2);
+  detail::limit_traversal_kernel(detail::TraversalKernel::avx512);
 }
 TEST(Bvh, GenericKernel) { expect_same_hits_with_kernel(detail::TraversalKernel::generic, "generic kernel"); }
 TEST(Bvh, Avx2Kernel) { expect_same_hits_with_kernel(detail::TraversalKernel::avx2, "AVX2 kernel"); }
+TEST(Bvh, Avx512Kernel) { expect_same_hits_with_kernel(detail::TraversalKernel::avx512, "AVX-512 kernel"); }
 
 TEST(Bvh, UvSphere) { expect_same_hits_on_mesh(make_uv_sphere({0.1, -0.2, 0.05}, 1, 60, 90), "uv sphere"); }
 TEST(Bvh, TorusKnot) { expect_same_hits_on_mesh(make_torus_knot(2, 3, 1, 0.25, 600, 24), "torus knot"); }

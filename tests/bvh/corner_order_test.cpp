@@ -167,6 +167,7 @@ TEST(CornerOrder, BvhGivesTheSameHitsAndTBitsForAllSixOrders) {
 
   std::vector<detail::TraversalKernel> kernels{detail::TraversalKernel::generic};
   if (detail::traversal_kernel_available(detail::TraversalKernel::avx2)) kernels.push_back(detail::TraversalKernel::avx2);
+  if (detail::traversal_kernel_available(detail::TraversalKernel::avx512)) kernels.push_back(detail::TraversalKernel::avx512);
   int hits = 0;
   for (const auto& order : corner_orders) {
     Scene scene;
@@ -209,7 +210,7 @@ TEST(CornerOrder, BvhGivesTheSameHitsAndTBitsForAllSixOrders) {
       }
     }
   }
-  detail::limit_traversal_kernel(detail::TraversalKernel::avx2);
+  detail::limit_traversal_kernel(detail::TraversalKernel::avx512);
   EXPECT_GT(hits, 6 * 4500);
 }
 

@@ -24,6 +24,7 @@
 
 #include "support/closed_shapes.h"
 #include "raycast/bvh.h"
+#include "raycast/cast_rays.h"
 #include "raycast/crossings.h"
 #include "raycast/first_hit.h"
 #include "raycast/mesh_gen.h"
@@ -418,6 +419,88 @@ TEST(RayQueries, CancelStopsEveryQuery) {
   EXPECT_NO_THROW(count_intersections(bvh, batch, counts.data(), &cancel));
   for (std::size_t k = 0; k < batch.count; ++k)
     ASSERT_EQ(counts[k], count_crossings(scene, batch.ray(k), batch.min_t(k), batch.max_t(k)));
+}
+
+// check_ray_batch's verdict comes from a branch-free pass per range of rays (a flat one
+// when the directions lie end to end), then a ray-by-ray pass over a failing range: every
+// kind of bad value, in the first, a middle and the last range, in every layout (own
+// origins, one shared origin, Open3D's rows of six; one t range or one per ray), is
+// found and named with its ray (the first bad ray, when a later one is bad too), and a
+// batch without one passes.
+TEST(CheckRayBatch, FindsEveryBadRayInEveryLayout) {
+  const std::size_t count = 3 * batch_grain + 17;
+  struct Layout {
+    std::size_t origin_stride, direction_stride;
+    bool own_t;
+  };
+  const Layout layouts[] = {{3, 3, true}, {3, 3, false}, {0, 3, false}, {0, 3, true}, {6, 6, true}, {6, 6, false}};
+  struct Bad {
+    const char* field;
+    int axis;  // 0-2: origin or direction component; 3: t_min; 4: t_max
+    double value;
+    const char* message;
+  };
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const Bad bads[] = {{"origins", 1, nan, "origins: ray "},          {"origins", 2, -infinity, "origins: ray "},
+                      {"origins", 0, 2e60, "origins: ray "},         {"directions", 0, nan, "directions: ray "},
+                      {"directions", 2, infinity, "directions: ray "}, {"directions", 1, -1e61, "directions: ray "},
+                      {"zero", 0, 0, "is the zero vector"},           {"t", 3, nan, "t_min: ray "},
+                      {"t", 4, nan, "t_max: ray "},                   {"t", 3, 5, "exceeds t_max"}};
+  for (const Layout& layout : layouts) {
+    const std::size_t shared_origins = layout.origin_stride == 0;
+    for (const std::size_t at : {std::size_t{0}, batch_grain + 5, count - 1}) {
+      for (const Bad& bad : bads) {
+        if (bad.field == std::string("origins") && shared_origins && at != 0) continue;  // one origin: ray 0's
+        if (bad.axis >= 3 && !layout.own_t && at != 0) continue;                        // one t range: ray 0's
+        // Rows of six hold the origin, then the direction (Open3D's layout).
+        std::vector<double> rows(count * std::max<std::size_t>(layout.direction_stride, 3));
+        std::vector<double> own_origins(3 * count);
+        for (std::size_t k = 0; k < count; ++k)
+          for (int a = 0; a < 3; ++a) {
+            const double direction = a == 0 ? 1.0 + 1e-3 * static_cast<double>(k) : -0.5 * a;
+            if (layout.direction_stride == 6) {
+              rows[6 * k + a] = 0.25 * a;
+              rows[6 * k + 3 + a] = direction;
+            } else {
+              rows[3 * k + a] = direction;
+              own_origins[3 * k + a] = 0.25 * a;
+            }
+          }
+        std::vector<double> t_min(layout.own_t ? count : 1, 0.0), t_max(layout.own_t ? count : 1, 1.0);
+        double shared_origin[3] = {0, 0.25, 0.5};
+        RayBatch batch;
+        batch.count = count;
+        batch.direction_stride = layout.direction_stride;
+        batch.directions = layout.direction_stride == 6 ? rows.data() + 3 : rows.data();
+        batch.origin_stride = layout.origin_stride;
+        batch.origins = layout.origin_stride == 6 ? rows.data() : shared_origins ? shared_origin : own_origins.data();
+        batch.t_min = t_min.data(), batch.t_max = t_max.data();
+        batch.t_min_stride = batch.t_max_stride = layout.own_t ? 1 : 0;
+        EXPECT_NO_THROW(check_ray_batch(batch));
+        double* origin = const_cast<double*>(batch.origins) + at * batch.origin_stride;
+        double* direction = const_cast<double*>(batch.directions) + at * batch.direction_stride;
+        const std::size_t t_at = layout.own_t ? at : 0;
+        if (bad.field == std::string("origins")) origin[bad.axis] = bad.value;
+        if (bad.field == std::string("directions")) direction[bad.axis] = bad.value;
+        if (bad.field == std::string("zero")) direction[0] = direction[1] = direction[2] = 0;
+        if (bad.axis == 3 && bad.field == std::string("t")) t_min[t_at] = bad.value;
+        if (bad.axis == 4) t_max[t_at] = bad.value;
+        // A second bad ray further on: the error still names the first.
+        if (at != count - 1) const_cast<double*>(batch.directions)[(count - 1) * batch.direction_stride] = nan;
+        const std::string where = "layout " + std::to_string(layout.origin_stride) + "/" +
+                                  std::to_string(layout.direction_stride) + (layout.own_t ? " own t" : " one t") +
+                                  ", ray " + std::to_string(at) + ", " + bad.field + " " + std::to_string(bad.value);
+        try {
+          check_ray_batch(batch);
+          ADD_FAILURE() << where << ": accepted";
+        } catch (const std::invalid_argument& error) {
+          const std::string message = error.what();
+          EXPECT_NE(message.find(bad.message), std::string::npos) << where << ": " << message;
+          EXPECT_NE(message.find("ray " + std::to_string(at) + " "), std::string::npos) << where << ": " << message;
+        }
+      }
+    }
+  }
 }
 
 }  // namespace
