@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <array>
 #include <atomic>
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <optional>
 #include <stdexcept>
@@ -129,20 +131,33 @@ bool usable_ray(const RayBatch& batch, std::size_t k) {
          ((d[0] != 0) | (d[1] != 0) | (d[2] != 0)) & (low <= high);
 }
 
-// The same for rays first .. first + n - 1 of a batch whose directions lie end to end
-// (stride 3) and whose t range and origin are shared or end to end: flat loops over
-// the arrays, which the compiler vectorises.
+// A double's magnitude as an integer: its bits without the sign. These order like the
+// magnitudes, with the infinities and then the NaNs above every finite value.
+inline std::uint64_t magnitude_bits(double x) { return std::bit_cast<std::uint64_t>(x) & ~(std::uint64_t{1} << 63); }
+
+// What, added to a magnitude_bits value, carries into bit 63 exactly when that value is above
+// max_coordinate's (a NaN, an infinity or a huge value): no sum reaches 2^64.
+inline constexpr std::uint64_t beyond_max_coordinate = (std::uint64_t{1} << 63) - 1 - std::bit_cast<std::uint64_t>(max_coordinate);
+
+// usable_ray for rays first .. first + n - 1 of a batch whose directions lie end to end
+// (stride 3), whose origin is shared or end to end and whose t range is shared or one per
+// ray, in integer operations whose bit 63 collects every failure: no branch and no
+// floating-point compare per value, so the compiler vectorises the loops.
 bool usable_contiguous_rays(const RayBatch& batch, std::size_t first, std::size_t n) {
-  unsigned bad = 0;
+  std::uint64_t failures = 0;
   const double* d = batch.directions + 3 * first;
-  for (std::size_t i = 0; i < 3 * n; ++i) bad |= !(std::abs(d[i]) <= max_coordinate);
-  // A sum of magnitudes is zero only when all three are (no rounding down to 0 here).
-  for (std::size_t k = 0; k < n; ++k) bad |= (std::abs(d[3 * k]) + std::abs(d[3 * k + 1]) + std::abs(d[3 * k + 2])) == 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    const std::uint64_t x = magnitude_bits(d[3 * k]), y = magnitude_bits(d[3 * k + 1]), z = magnitude_bits(d[3 * k + 2]);
+    // (x | y | z) - 1 wraps around to 2^64 - 1 exactly when the direction is zero.
+    failures |= (x + beyond_max_coordinate) | (y + beyond_max_coordinate) | (z + beyond_max_coordinate) | ((x | y | z) - 1);
+  }
   const double* o = batch.origins + first * batch.origin_stride;
-  for (std::size_t i = 0; i < (batch.origin_stride == 0 ? 3 : 3 * n); ++i) bad |= !(std::abs(o[i]) <= max_coordinate);
-  if (batch.t_min_stride == 0 && batch.t_max_stride == 0) return bad == 0 && batch.min_t(0) <= batch.max_t(0);
-  for (std::size_t k = first; k < first + n; ++k) bad |= !(batch.min_t(k) <= batch.max_t(k));
-  return bad == 0;
+  for (std::size_t i = 0; i < (batch.origin_stride == 0 ? 3 : 3 * n); ++i)
+    failures |= magnitude_bits(o[i]) + beyond_max_coordinate;
+  bool usable = (failures >> 63) == 0;
+  if (batch.t_min_stride == 0 && batch.t_max_stride == 0) return usable && batch.min_t(0) <= batch.max_t(0);
+  for (std::size_t k = first; k < first + n; ++k) usable &= batch.min_t(k) <= batch.max_t(k);  // false for NaN
+  return usable;
 }
 
 }  // namespace

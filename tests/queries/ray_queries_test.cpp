@@ -27,6 +27,7 @@
 #include "raycast/cast_rays.h"
 #include "raycast/crossings.h"
 #include "raycast/first_hit.h"
+#include "raycast/limits.h"
 #include "raycast/mesh_gen.h"
 #include "raycast/ray_queries.h"
 
@@ -445,7 +446,9 @@ TEST(CheckRayBatch, FindsEveryBadRayInEveryLayout) {
                       {"origins", 0, 2e60, "origins: ray "},         {"directions", 0, nan, "directions: ray "},
                       {"directions", 2, infinity, "directions: ray "}, {"directions", 1, -1e61, "directions: ray "},
                       {"zero", 0, 0, "is the zero vector"},           {"t", 3, nan, "t_min: ray "},
-                      {"t", 4, nan, "t_max: ray "},                   {"t", 3, 5, "exceeds t_max"}};
+                      {"t", 4, nan, "t_max: ray "},                   {"t", 3, 5, "exceeds t_max"},
+                      {"directions", 1, std::nextafter(max_coordinate, infinity), "directions: ray "},
+                      {"origins", 0, -std::nextafter(max_coordinate, infinity), "origins: ray "}};
   for (const Layout& layout : layouts) {
     const std::size_t shared_origins = layout.origin_stride == 0;
     for (const std::size_t at : {std::size_t{0}, batch_grain + 5, count - 1}) {
@@ -466,6 +469,13 @@ TEST(CheckRayBatch, FindsEveryBadRayInEveryLayout) {
               own_origins[3 * k + a] = 0.25 * a;
             }
           }
+        // The largest usable magnitudes and a negative zero, on a ray of every range.
+        for (std::size_t k = 7; k < count; k += batch_grain) {
+          double* row = rows.data() + k * (layout.direction_stride == 6 ? 6 : 3);
+          double* direction = layout.direction_stride == 6 ? row + 3 : row;
+          direction[1] = -max_coordinate, direction[2] = -0.0;
+          (layout.direction_stride == 6 ? row : own_origins.data() + 3 * k)[0] = max_coordinate;
+        }
         std::vector<double> t_min(layout.own_t ? count : 1, 0.0), t_max(layout.own_t ? count : 1, 1.0);
         double shared_origin[3] = {0, 0.25, 0.5};
         RayBatch batch;
