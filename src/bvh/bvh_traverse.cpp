@@ -93,6 +93,7 @@ bool simd_walk() { return chosen_kernel() != TraversalKernel::generic; }
 }  // namespace
 
 bool detail::traversal_kernel_available(TraversalKernel kernel) { return cpu_offers(kernel); }
+TraversalKernel detail::active_traversal_kernel() { return chosen_kernel(); }
 void detail::limit_traversal_kernel(TraversalKernel kernel) { kernel_limit = kernel; }
 
 namespace {

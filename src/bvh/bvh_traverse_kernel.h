@@ -338,6 +338,9 @@ bool traversal_kernel_available(TraversalKernel kernel);
 // TraversalKernel::avx512 to restore the default (the best available).
 void limit_traversal_kernel(TraversalKernel kernel);
 
+// The kernel the fast path runs now: the best the CPU offers within the limit.
+TraversalKernel active_traversal_kernel();
+
 // The walk with plain scalar box tests, for any x86-64 (or other) CPU.
 void traverse_generic(const SceneBvh& bvh, const Ray& ray, const TriangleRay& triangle_ray, double min_t,
                       Search& search, const BoxRay& box_ray);

@@ -6,6 +6,7 @@
 #include <algorithm>
 
 #include "bvh_walk_all.h"
+#include "queries/crossings_avx2.h"
 #include "raycast/crossings.h"
 #include "raycast/plane.h"
 
@@ -40,12 +41,25 @@ void for_each_bvh_crossing(const SceneBvh& bvh, const Ray& ray, double t_min, do
   const CrossingRay crossing_ray = make_crossing_ray(ray);
   for (const BvhPrimitive& p : bvh.loose)
     if (wanted(p.object)) cross_primitive(p.a, p.b, p.c, p.object, p.triangle, ray, crossing_ray, t_min, t_max, emit);
+  // With AVX2, a packet's four triangles are first put through the float filter of
+  // the exact signs side by side, and only those it cannot reject take the exact test.
+#ifdef RAYCAST_HAVE_SIMD_KERNELS
+  const bool filter = detail::active_traversal_kernel() != detail::TraversalKernel::generic;
+#else
+  const bool filter = false;
+#endif
   detail::walk_all(bvh, ray, t_min, t_max, [&](const BvhPacket* first, std::uint32_t count) {
     for (std::uint32_t k = 0; k < count; ++k) {
       const BvhPacket& packet = first[k];
+#ifdef RAYCAST_HAVE_SIMD_KERNELS
+      const unsigned candidates = filter ? detail::crossing_candidates_avx2(packet, crossing_ray) : 0xf;
+#else
+      const unsigned candidates = 0xf;
+#endif
       for (int lane = 0; lane < bvh_packet_width; ++lane) {
         const std::int32_t object = packet.object[lane];
         if (object < 0 || !wanted(object)) continue;  // an unused lane, or another object
+        if (!(candidates >> lane & 1) && packet.triangle[lane] != sphere_marker) continue;  // no crossing
         const double a[3] = {packet.a[0][lane], packet.a[1][lane], packet.a[2][lane]};
         const double b[3] = {packet.b[0][lane], packet.b[1][lane], packet.b[2][lane]};
         const double c[3] = {packet.c[0][lane], packet.c[1][lane], packet.c[2][lane]};

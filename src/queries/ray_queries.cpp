@@ -5,6 +5,9 @@
 #include "raycast/ray_queries.h"
 
 #include <algorithm>
+#include <cstdint>
+#include <utility>
+#include <vector>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -12,8 +15,12 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
 #include <tbb/partitioner.h>
 
+#include <Eigen/Geometry>
+
+#include "raycast/bvh.h"
 #include "raycast/crossings.h"
 #include "raycast/mesh_info.h"
 
@@ -118,17 +125,84 @@ void contains(const Scene& scene, const SceneBvh& bvh, const double* points, std
   contains_in_checked_mesh(bvh, points, count, object, out, cancel);
 }
 
+namespace {
+
+// Spreads the low 21 bits of x to every third bit (bit k to bit 3k).
+std::uint64_t spread_bits(std::uint64_t x) {
+  x &= 0x1fffff;
+  x = (x | x << 32) & 0x1f00000000ffff;
+  x = (x | x << 16) & 0x1f0000ff0000ff;
+  x = (x | x << 8) & 0x100f00f00f00f00f;
+  x = (x | x << 4) & 0x10c30c30c30c30c3;
+  x = (x | x << 2) & 0x1249249249249249;
+  return x;
+}
+
+// The order in which contains walks a block of points: by the Morton code of their
+// position in the block's bounding box (21 bits an axis), so that points walked one
+// after another are near each other and their rays (one direction for all) open the
+// same nodes and packets, which the walk then finds in cache. Each point's answer is
+// its own walk, so the order changes no answer. Writes the points' indices in that
+// order and their coordinates gathered in it (read in order by the walks).
+void morton_order(const double* points, std::size_t count, std::vector<std::uint32_t>& order,
+                  std::vector<double>& ordered_points) {
+  Eigen::AlignedBox3d box;
+  for (std::size_t k = 0; k < count; ++k) box.extend(Eigen::Vector3d(points[3 * k], points[3 * k + 1], points[3 * k + 2]));
+  const Eigen::Vector3d scale = (0x1fffff / box.sizes().cwiseMax(1e-300).array()).matrix();
+  std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed(count);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, count, batch_grain), [&](const tbb::blocked_range<std::size_t>& range) {
+    for (std::size_t k = range.begin(); k != range.end(); ++k) {
+      std::uint64_t code = 0;
+      for (int axis = 0; axis < 3; ++axis) {
+        // In [0, 2^21 - 1] for any point of the box; clamped all the same.
+        const double cell = std::clamp((points[3 * k + axis] - box.min()[axis]) * scale[axis], 0.0, 2097151.0);
+        code |= spread_bits(static_cast<std::uint64_t>(cell)) << axis;
+      }
+      keyed[k] = {code, static_cast<std::uint32_t>(k)};
+    }
+  });
+  tbb::parallel_sort(keyed.begin(), keyed.end());
+  order.resize(count);
+  ordered_points.resize(3 * count);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, count, batch_grain), [&](const tbb::blocked_range<std::size_t>& range) {
+    for (std::size_t k = range.begin(); k != range.end(); ++k) {
+      order[k] = keyed[k].second;
+      std::copy_n(points + 3 * std::size_t{keyed[k].second}, 3, ordered_points.data() + 3 * k);
+    }
+  });
+}
+
+}  // namespace
+
 void contains_in_checked_mesh(const SceneBvh& bvh, const double* points, std::size_t count, int object,
                               std::uint8_t* out, const CancelFlag* cancel) {
   const Eigen::Vector3d direction(contains_direction[0], contains_direction[1], contains_direction[2]);
   // t > 0: the smallest positive double as t_min, since the range is inclusive.
   const double t_min = std::numeric_limits<double>::denorm_min();
-  for_each_chunk(count, cancel, [&](std::size_t first, std::size_t last) {
-    for (std::size_t k = first; k < last; ++k) {
-      const Ray ray{{points[3 * k], points[3 * k + 1], points[3 * k + 2]}, direction};
-      out[k] = count_object_crossings(bvh, ray, t_min, infinity, object) % 2;
-    }
-  });
+  const auto inside = [&](const double* point) {
+    const Ray ray{{point[0], point[1], point[2]}, direction};
+    return static_cast<std::uint8_t>(count_object_crossings(bvh, ray, t_min, infinity, object) % 2);
+  };
+  // Ordering pays where the walks wait for memory: many points and a tree bigger than a
+  // core's L2 cache (as for the interleaved first-hit walks).
+  const bool big_tree = bvh_memory_bytes(bvh) > (std::size_t{2} << 20);
+  if (!big_tree || count < 4 * batch_grain) {
+    for_each_chunk(count, cancel, [&](std::size_t first, std::size_t last) {
+      for (std::size_t k = first; k < last; ++k) out[k] = inside(points + 3 * k);
+    });
+    return;
+  }
+  // Block by block, so that the order's own arrays stay small next to the points.
+  constexpr std::size_t block = std::size_t{1} << 20;
+  std::vector<std::uint32_t> order;
+  std::vector<double> ordered_points;
+  for (std::size_t start = 0; start < count; start += block) {
+    const std::size_t size = std::min(block, count - start);
+    morton_order(points + 3 * start, size, order, ordered_points);
+    for_each_chunk(size, cancel, [&](std::size_t first, std::size_t last) {
+      for (std::size_t k = first; k < last; ++k) out[start + order[k]] = inside(ordered_points.data() + 3 * k);
+    });
+  }
 }
 
 }  // namespace raycast

@@ -10,11 +10,14 @@
 #include <numbers>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Geometry>
 #include <tbb/parallel_for.h>
 
+#include "bvh/bvh_traverse_kernel.h"
+#include "queries/crossings_avx2.h"
 #include "support/closed_shapes.h"
 #include "raycast/bvh.h"
 #include "raycast/crossings.h"
@@ -29,6 +32,16 @@ using testing::ClosedShape;
 constexpr double infinity = std::numeric_limits<double>::infinity();
 
 std::uint64_t bits(double x) { return std::bit_cast<std::uint64_t>(x); }
+
+// Every traversal kernel this CPU has: the BVH's crossing walks filter packets with
+// AVX2 under the SIMD kernels and test every triangle exactly under the generic one,
+// and each must give the exhaustive loop's crossings.
+std::vector<detail::TraversalKernel> available_kernels() {
+  std::vector<detail::TraversalKernel> kernels;
+  for (const auto kernel : {detail::TraversalKernel::avx512, detail::TraversalKernel::avx2, detail::TraversalKernel::generic})
+    if (detail::traversal_kernel_available(kernel)) kernels.push_back(kernel);
+  return kernels;
+}
 
 // The sign of a * b - c * d for integers below 2^53, in 128-bit integers (independent of the tested code).
 int integer_sign(std::int64_t a, std::int64_t b, std::int64_t c, std::int64_t d) {
@@ -155,7 +168,9 @@ TEST(Crossings, ParityIsExactThroughEveryVertexAndEdge) {
     const Scene scene = scene_of(shape.mesh);
     const SceneBvh bvh = build_scene_bvh(scene);
     const std::vector<Vector3d> targets = testing::vertices_and_edge_midpoints(shape.mesh);
+    for (const auto kernel : available_kernels())
     for (const bool from_inside : {true, false}) {
+      detail::limit_traversal_kernel(kernel);
       const std::vector<Vector3d>& origins = from_inside ? shape.inside : shape.outside;
       // At most 6 origins per shape and side (the voxel shape has many), spread over the list.
       const std::size_t step = origins.size() > 6 ? origins.size() / 6 : 1;
@@ -179,10 +194,12 @@ TEST(Crossings, ParityIsExactThroughEveryVertexAndEdge) {
         for (std::size_t k = 0; k < targets.size(); ++k) wrong += wrong_parity[k], differ += differing[k];
         EXPECT_EQ(wrong, 0) << shape.name << ": of " << targets.size() << " rays from " << origin.transpose()
                             << (from_inside ? " (inside)" : " (outside)");
-        EXPECT_EQ(differ, 0) << shape.name << ": BVH against exhaustive, rays from " << origin.transpose();
+        EXPECT_EQ(differ, 0) << shape.name << ": BVH against exhaustive, rays from " << origin.transpose()
+                             << ", kernel " << static_cast<int>(kernel);
       }
     }
   }
+  detail::limit_traversal_kernel(detail::TraversalKernel::avx512);
 }
 
 // Along the grid lines of the voxel shape: rays that lie in face planes and run
@@ -304,6 +321,8 @@ TEST(Crossings, BvhListsWhatTheExhaustiveLoopLists) {
     ranges.emplace_back(0, infinity);
     rays.push_back({{0.5, 0.5, 2}, {0, 0, -1e-200}});  // a direction too short for it
     ranges.emplace_back(0, infinity);
+    for (const auto kernel : available_kernels()) {
+    detail::limit_traversal_kernel(kernel);
     std::vector<int> differing(rays.size()), crossings(rays.size());
     tbb::parallel_for(std::size_t{0}, rays.size(), [&](std::size_t k) {
       const auto [t_min, t_max] = ranges[k];
@@ -321,9 +340,11 @@ TEST(Crossings, BvhListsWhatTheExhaustiveLoopLists) {
     });
     int differ = 0, total = 0;
     for (std::size_t k = 0; k < rays.size(); ++k) differ += differing[k], total += crossings[k];
-    EXPECT_EQ(differ, 0) << "trial " << trial;
+    EXPECT_EQ(differ, 0) << "trial " << trial << ", kernel " << static_cast<int>(kernel);
     EXPECT_GT(total, 1000);  // the rays do cross things
+    }
   }
+  detail::limit_traversal_kernel(detail::TraversalKernel::avx512);
 }
 
 // The crossing's t is intersect_triangle's, bit for bit, however the corners are listed.
@@ -348,6 +369,99 @@ TEST(Crossings, TriangleDepthIsTheFirstHitDepth) {
   }
   EXPECT_GT(compared, 1000);
   EXPECT_EQ(differing, 0);
+}
+
+// The AVX2 filter in front of the exact crossing test never rejects a triangle that
+// cross_triangle crosses: packets of four random triangles far from the origin (large
+// products), rays aimed at a rounded point of an edge or a corner, so that edge
+// functions cancel to within rounding and their float signs are often wrong.
+TEST(Crossings, Avx2FilterNeverRejectsACrossedTriangle) {
+  if (!detail::traversal_kernel_available(detail::TraversalKernel::avx2)) GTEST_SKIP() << "no AVX2 on this CPU";
+  std::mt19937_64 random(29);
+  std::uniform_real_distribution<double> unit(0, 1), sym(-1, 1);
+  int crossed = 0, rejected = 0, missed = 0, wrong = 0;
+  for (int trial = 0; trial < 100000; ++trial) {
+    BvhPacket packet{};
+    const Vector3d offset = 1000 * Vector3d(sym(random), sym(random), sym(random));
+    Vector3d corners[4][3];
+    for (int lane = 0; lane < bvh_packet_width; ++lane) {
+      for (auto& corner : corners[lane]) corner = offset + Vector3d(sym(random), sym(random), sym(random));
+      for (int axis = 0; axis < 3; ++axis) {
+        packet.a[axis][lane] = corners[lane][0][axis];
+        packet.b[axis][lane] = corners[lane][1][axis];
+        packet.c[axis][lane] = corners[lane][2][axis];
+      }
+      packet.object[lane] = 0, packet.triangle[lane] = lane;
+    }
+    // At a point of one triangle's edge (or at a corner, s = 0), from a random origin.
+    const int lane = trial % 4, edge = (trial / 4) % 3;
+    const double s = trial % 5 == 0 ? 0 : unit(random);
+    const Vector3d target = corners[lane][edge] + s * (corners[lane][(edge + 1) % 3] - corners[lane][edge]);
+    const Vector3d origin = offset + 20 * Vector3d(sym(random), sym(random), sym(random));
+    const CrossingRay ray = make_crossing_ray({origin, target - origin});
+    const unsigned candidates = detail::crossing_candidates_avx2(packet, ray);
+    for (int k = 0; k < bvh_packet_width; ++k) {
+      const double a[3] = {packet.a[0][k], packet.a[1][k], packet.a[2][k]};
+      const double b[3] = {packet.b[0][k], packet.b[1][k], packet.b[2][k]};
+      const double c[3] = {packet.c[0][k], packet.c[1][k], packet.c[2][k]};
+      const bool is_crossed = cross_triangle(ray, a, b, c).has_value();
+      const bool kept = candidates >> k & 1;
+      crossed += is_crossed;
+      rejected += !kept;
+      missed += !is_crossed;
+      wrong += is_crossed && !kept;
+    }
+  }
+  EXPECT_EQ(wrong, 0);
+  EXPECT_GT(crossed, 50000);             // the aimed rays do cross their triangles' edges
+  EXPECT_GT(rejected, missed * 9 / 10);  // and the filter rejects most of what is not crossed
+}
+
+// The same where only exact signs can tell: the ray is the z axis, so the sheared
+// corners are the corners' own x and y, and one edge of every triangle passes within
+// rounding of the ray (its edge function cancels to a few ulps, either sign, and its
+// float value is often exactly zero when the exact one is not), the third corner off
+// that line, in either orientation; the triangle is crossed exactly when that edge
+// function's exact sign agrees with the other two.
+TEST(Crossings, Avx2FilterIsExactOnNearCancellingEdges) {
+  if (!detail::traversal_kernel_available(detail::TraversalKernel::avx2)) GTEST_SKIP() << "no AVX2 on this CPU";
+  std::mt19937_64 random(31);
+  std::uniform_real_distribution<double> unit(1, 2);
+  std::uniform_int_distribution<int> nudge(-4, 4), exponent(-30, 30);
+  const CrossingRay ray = make_crossing_ray({{0, 0, 0}, {0, 0, 1}});
+  int crossed = 0, wrong = 0, kept_uncrossed = 0, uncrossed = 0;
+  for (int trial = 0; trial < 50000; ++trial) {
+    BvhPacket packet{};
+    for (int lane = 0; lane < bvh_packet_width; ++lane) {
+      const double scale = std::ldexp(1.0, exponent(random));
+      const double bx = scale * unit(random), by = scale * unit(random), cy = -scale * unit(random);
+      double cx = cy * bx / by;  // c on the line through the origin and b, rounded
+      for (int k = nudge(random); k != 0; k += k > 0 ? -1 : 1) cx = std::nextafter(cx, k > 0 ? infinity : -infinity);
+      double corners[3][3] = {{-4 * (bx + cx) - 1, -4 * (by + cy), 1}, {bx, by, 1}, {cx, cy, 1}};
+      if (trial % 2) std::swap(corners[1], corners[2]);  // the other orientation
+      for (int axis = 0; axis < 3; ++axis) {
+        packet.a[axis][lane] = corners[0][axis];
+        packet.b[axis][lane] = corners[1][axis];
+        packet.c[axis][lane] = corners[2][axis];
+      }
+    }
+    const unsigned candidates = detail::crossing_candidates_avx2(packet, ray);
+    for (int k = 0; k < bvh_packet_width; ++k) {
+      const double a[3] = {packet.a[0][k], packet.a[1][k], packet.a[2][k]};
+      const double b[3] = {packet.b[0][k], packet.b[1][k], packet.b[2][k]};
+      const double c[3] = {packet.c[0][k], packet.c[1][k], packet.c[2][k]};
+      const bool is_crossed = cross_triangle(ray, a, b, c).has_value();
+      const bool kept = candidates >> k & 1;
+      crossed += is_crossed;
+      uncrossed += !is_crossed;
+      kept_uncrossed += !is_crossed && kept;
+      wrong += is_crossed && !kept;
+    }
+  }
+  EXPECT_EQ(wrong, 0);
+  EXPECT_GT(crossed, 40000);    // about half the triangles are crossed
+  EXPECT_GT(uncrossed, 40000);  // and half not,
+  EXPECT_GT(kept_uncrossed, 1000);  // of which the float signs cannot settle many
 }
 
 }  // namespace

@@ -513,5 +513,34 @@ TEST(CheckRayBatch, FindsEveryBadRayInEveryLayout) {
   }
 }
 
+// Many points in a big tree: contains walks them in Morton order, block by block (more
+// than one block here), and writes each answer to its own point. Against the truth of
+// a unit icosphere (every face within 1e-3 of the unit sphere, inside it): points
+// nearer the centre than 0.999 are inside, points beyond 1 outside.
+TEST(Contains, ManyPointsOfABigTreeEachGetTheirOwnAnswer) {
+  Scene scene;
+  scene.objects.push_back(make_icosphere({0, 0, 0}, 1, 6));
+  const SceneBvh bvh = build_scene_bvh(scene);
+  ASSERT_GT(bvh_memory_bytes(bvh), std::size_t{2} << 20);  // big enough to be ordered
+  const std::size_t count = (std::size_t{1} << 20) + 5000;
+  std::mt19937_64 random(23);
+  std::uniform_real_distribution<double> sym(-1, 1), unit(0, 1);
+  std::vector<double> points(3 * count);
+  std::vector<std::uint8_t> expected(count);
+  for (std::size_t k = 0; k < count; ++k) {
+    Vector3d direction(sym(random), sym(random), sym(random));
+    while (direction.norm() < 1e-3) direction = Vector3d(sym(random), sym(random), sym(random));
+    expected[k] = unit(random) < 0.5;
+    const double radius = expected[k] ? 0.999 * unit(random) : 1.0001 + 0.5 * unit(random);
+    const Vector3d point = radius * direction.normalized();
+    for (int axis = 0; axis < 3; ++axis) points[3 * k + axis] = point[axis];
+  }
+  std::vector<std::uint8_t> out(count, 7);
+  contains(scene, bvh, points.data(), count, 0, out.data());
+  std::size_t wrong = 0;
+  for (std::size_t k = 0; k < count; ++k) wrong += out[k] != expected[k];
+  EXPECT_EQ(wrong, 0u);
+}
+
 }  // namespace
 }  // namespace raycast
