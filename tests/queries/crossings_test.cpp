@@ -33,13 +33,13 @@ constexpr double infinity = std::numeric_limits<double>::infinity();
 
 std::uint64_t bits(double x) { return std::bit_cast<std::uint64_t>(x); }
 
-// Every traversal kernel this CPU has: the BVH's crossing walks filter packets with
-// AVX2 under the SIMD kernels and test every triangle exactly under the generic one,
-// and each must give the exhaustive loop's crossings.
+// The kernels whose crossing walks differ: under the SIMD kernels (avx512 differs from
+// avx2 only in first-hit bundles) the BVH's crossing walks filter packets with AVX2,
+// under the generic one they test every triangle exactly; each must give the
+// exhaustive loop's crossings.
 std::vector<detail::TraversalKernel> available_kernels() {
-  std::vector<detail::TraversalKernel> kernels;
-  for (const auto kernel : {detail::TraversalKernel::avx512, detail::TraversalKernel::avx2, detail::TraversalKernel::generic})
-    if (detail::traversal_kernel_available(kernel)) kernels.push_back(kernel);
+  std::vector<detail::TraversalKernel> kernels{detail::TraversalKernel::generic};
+  if (detail::traversal_kernel_available(detail::TraversalKernel::avx2)) kernels.push_back(detail::TraversalKernel::avx2);
   return kernels;
 }
 
