@@ -154,9 +154,11 @@ void morton_order(const double* points, std::size_t count, std::vector<std::uint
     for (std::size_t k = range.begin(); k != range.end(); ++k) {
       std::uint64_t code = 0;
       for (int axis = 0; axis < 3; ++axis) {
-        // In [0, 2^21 - 1] for any point of the box; clamped all the same.
-        const double cell = std::clamp((points[3 * k + axis] - box.min()[axis]) * scale[axis], 0.0, 2097151.0);
-        code |= spread_bits(static_cast<std::uint64_t>(cell)) << axis;
+        // In [0, 2^21 - 1] for any finite point; clamped all the same, NaN to 0 (a
+        // non-finite point only has to be walked somewhere, and converting NaN is undefined).
+        const double cell = (points[3 * k + axis] - box.min()[axis]) * scale[axis];
+        const double clamped = !(cell > 0) ? 0.0 : cell < 2097151.0 ? cell : 2097151.0;
+        code |= spread_bits(static_cast<std::uint64_t>(clamped)) << axis;
       }
       keyed[k] = {code, static_cast<std::uint32_t>(k)};
     }

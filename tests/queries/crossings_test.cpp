@@ -371,6 +371,26 @@ TEST(Crossings, TriangleDepthIsTheFirstHitDepth) {
   EXPECT_EQ(differing, 0);
 }
 
+// The AVX2 crossing filter's verdicts on packets against cross_triangle's, lane by lane.
+struct FilterTally {
+  int crossed = 0, uncrossed = 0, rejected = 0, kept_uncrossed = 0, wrong = 0;
+  void add(const BvhPacket& packet, const CrossingRay& ray) {
+    const unsigned candidates = detail::crossing_candidates_avx2(packet, ray);
+    for (int k = 0; k < bvh_packet_width; ++k) {
+      const double a[3] = {packet.a[0][k], packet.a[1][k], packet.a[2][k]};
+      const double b[3] = {packet.b[0][k], packet.b[1][k], packet.b[2][k]};
+      const double c[3] = {packet.c[0][k], packet.c[1][k], packet.c[2][k]};
+      const bool is_crossed = cross_triangle(ray, a, b, c).has_value();
+      const bool kept = candidates >> k & 1;
+      crossed += is_crossed;
+      uncrossed += !is_crossed;
+      rejected += !kept;
+      kept_uncrossed += !is_crossed && kept;
+      wrong += is_crossed && !kept;  // a crossing the filter would have skipped
+    }
+  }
+};
+
 // The AVX2 filter in front of the exact crossing test never rejects a triangle that
 // cross_triangle crosses: packets of four random triangles far from the origin (large
 // products), rays aimed at a rounded point of an edge or a corner, so that edge
@@ -379,7 +399,7 @@ TEST(Crossings, Avx2FilterNeverRejectsACrossedTriangle) {
   if (!detail::traversal_kernel_available(detail::TraversalKernel::avx2)) GTEST_SKIP() << "no AVX2 on this CPU";
   std::mt19937_64 random(29);
   std::uniform_real_distribution<double> unit(0, 1), sym(-1, 1);
-  int crossed = 0, rejected = 0, missed = 0, wrong = 0;
+  FilterTally tally;
   for (int trial = 0; trial < 100000; ++trial) {
     BvhPacket packet{};
     const Vector3d offset = 1000 * Vector3d(sym(random), sym(random), sym(random));
@@ -399,22 +419,11 @@ TEST(Crossings, Avx2FilterNeverRejectsACrossedTriangle) {
     const Vector3d target = corners[lane][edge] + s * (corners[lane][(edge + 1) % 3] - corners[lane][edge]);
     const Vector3d origin = offset + 20 * Vector3d(sym(random), sym(random), sym(random));
     const CrossingRay ray = make_crossing_ray({origin, target - origin});
-    const unsigned candidates = detail::crossing_candidates_avx2(packet, ray);
-    for (int k = 0; k < bvh_packet_width; ++k) {
-      const double a[3] = {packet.a[0][k], packet.a[1][k], packet.a[2][k]};
-      const double b[3] = {packet.b[0][k], packet.b[1][k], packet.b[2][k]};
-      const double c[3] = {packet.c[0][k], packet.c[1][k], packet.c[2][k]};
-      const bool is_crossed = cross_triangle(ray, a, b, c).has_value();
-      const bool kept = candidates >> k & 1;
-      crossed += is_crossed;
-      rejected += !kept;
-      missed += !is_crossed;
-      wrong += is_crossed && !kept;
-    }
+    tally.add(packet, ray);
   }
-  EXPECT_EQ(wrong, 0);
-  EXPECT_GT(crossed, 50000);             // the aimed rays do cross their triangles' edges
-  EXPECT_GT(rejected, missed * 9 / 10);  // and the filter rejects most of what is not crossed
+  EXPECT_EQ(tally.wrong, 0);
+  EXPECT_GT(tally.crossed, 50000);                         // the aimed rays do cross their triangles' edges
+  EXPECT_GT(tally.rejected, tally.uncrossed * 9 / 10);  // and the filter rejects most of what is not crossed
 }
 
 // The same where only exact signs can tell: the ray is the z axis, so the sheared
@@ -429,7 +438,7 @@ TEST(Crossings, Avx2FilterIsExactOnNearCancellingEdges) {
   std::uniform_real_distribution<double> unit(1, 2);
   std::uniform_int_distribution<int> nudge(-4, 4), exponent(-30, 30);
   const CrossingRay ray = make_crossing_ray({{0, 0, 0}, {0, 0, 1}});
-  int crossed = 0, wrong = 0, kept_uncrossed = 0, uncrossed = 0;
+  FilterTally tally;
   for (int trial = 0; trial < 50000; ++trial) {
     BvhPacket packet{};
     for (int lane = 0; lane < bvh_packet_width; ++lane) {
@@ -445,23 +454,12 @@ TEST(Crossings, Avx2FilterIsExactOnNearCancellingEdges) {
         packet.c[axis][lane] = corners[2][axis];
       }
     }
-    const unsigned candidates = detail::crossing_candidates_avx2(packet, ray);
-    for (int k = 0; k < bvh_packet_width; ++k) {
-      const double a[3] = {packet.a[0][k], packet.a[1][k], packet.a[2][k]};
-      const double b[3] = {packet.b[0][k], packet.b[1][k], packet.b[2][k]};
-      const double c[3] = {packet.c[0][k], packet.c[1][k], packet.c[2][k]};
-      const bool is_crossed = cross_triangle(ray, a, b, c).has_value();
-      const bool kept = candidates >> k & 1;
-      crossed += is_crossed;
-      uncrossed += !is_crossed;
-      kept_uncrossed += !is_crossed && kept;
-      wrong += is_crossed && !kept;
-    }
+    tally.add(packet, ray);
   }
-  EXPECT_EQ(wrong, 0);
-  EXPECT_GT(crossed, 40000);    // about half the triangles are crossed
-  EXPECT_GT(uncrossed, 40000);  // and half not,
-  EXPECT_GT(kept_uncrossed, 1000);  // of which the float signs cannot settle many
+  EXPECT_EQ(tally.wrong, 0);
+  EXPECT_GT(tally.crossed, 40000);         // about half the triangles are crossed
+  EXPECT_GT(tally.uncrossed, 40000);       // and half not,
+  EXPECT_GT(tally.kept_uncrossed, 1000);  // of which the float signs cannot settle many
 }
 
 }  // namespace

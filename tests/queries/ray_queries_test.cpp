@@ -535,6 +535,10 @@ TEST(Contains, ManyPointsOfABigTreeEachGetTheirOwnAnswer) {
     const Vector3d point = radius * direction.normalized();
     for (int axis = 0; axis < 3; ++axis) points[3 * k + axis] = point[axis];
   }
+  // Non-finite points (the Python layer refuses them; the C++ call takes them) are
+  // ordered somewhere and crossed by nothing.
+  points[3 * 1000] = std::numeric_limits<double>::quiet_NaN(), expected[1000] = 0;
+  points[3 * 2000 + 1] = infinity, expected[2000] = 0;
   std::vector<std::uint8_t> out(count, 7);
   contains(scene, bvh, points.data(), count, 0, out.data());
   std::size_t wrong = 0;
