@@ -69,7 +69,10 @@ void test_shared_corner_leaf_avx512(const BvhPacket* first, std::uint32_t count,
         // || w > 0), and a zero determinant: what survives has its least of u, v, w >= 0 or
         // its greatest <= 0. (A NaN in u, v or w, which the min and max may drop, makes the
         // determinant NaN and so t NaN, which fails t >= min_t: rejected either way.)
-        const __m512d least = _mm512_min_pd(u, _mm512_min_pd(v, w)), greatest = _mm512_max_pd(u, _mm512_max_pd(v, w));
+        // (The zero-masked forms with every lane on are vminpd / vmaxpd themselves; GCC 12
+        // warns that the plain forms read an undefined register.)
+        const __m512d least = _mm512_maskz_min_pd(0xff, u, _mm512_maskz_min_pd(0xff, v, w));
+        const __m512d greatest = _mm512_maskz_max_pd(0xff, u, _mm512_maskz_max_pd(0xff, v, w));
         const __m512d determinant = _mm512_add_pd(_mm512_add_pd(u, v), w);
         const __mmask8 one_sign = _mm512_mask_cmp_pd_mask(live[g], least, zero, _CMP_GE_OQ) |
                                   _mm512_mask_cmp_pd_mask(live[g], greatest, zero, _CMP_LE_OQ);
