@@ -21,7 +21,8 @@ namespace raycast::detail {
 void test_shared_corner_leaf_avx512(const BvhPacket* first, std::uint32_t count, unsigned active,
                                     const SharedCornerRays& rays, Search* searches) {
   constexpr int groups = large_bundle / 8;
-  const int kx = rays.kx, ky = rays.ky, kz = rays.kz;
+  const TriangleRay& shared = *rays.shared;
+  const int kx = shared.kx, ky = shared.ky, kz = shared.kz;
   const __m512d zero = _mm512_setzero_pd(), min_t = _mm512_set1_pd(rays.min_t);
   __m512d shear_x[groups], shear_y[groups], shear_z[groups], best[groups];
   __mmask8 live[groups];
@@ -37,8 +38,8 @@ void test_shared_corner_leaf_avx512(const BvhPacket* first, std::uint32_t count,
     best[g] = _mm512_load_pd(best_t + 8 * g);
     live[g] = static_cast<__mmask8>(active >> (8 * g));
   }
-  const __m256d origin_x = _mm256_set1_pd(rays.origin[kx]), origin_y = _mm256_set1_pd(rays.origin[ky]),
-                origin_z = _mm256_set1_pd(rays.origin[kz]);
+  const __m256d origin_x = _mm256_set1_pd(shared.origin[kx]), origin_y = _mm256_set1_pd(shared.origin[ky]),
+                origin_z = _mm256_set1_pd(shared.origin[kz]);
   for (std::uint32_t k = 0; k < count; ++k) {
     const BvhPacket& p = first[k];
     // The packet's corners relative to the shared origin, in the shared axis order:

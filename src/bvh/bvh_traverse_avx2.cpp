@@ -271,11 +271,14 @@ struct OwnPlaneNumerators {
 
 // What prepare_four_rays leaves for the box tests of four rays: the box-space
 // directions and their reciprocals (lane r for ray r), the box exponents, and the
-// triangle tests' axis choice as bit masks (bit r for ray r).
+// triangle tests' axis choice as bit masks (bit r for ray r); also the triangle tests'
+// shears side by side (x, y, z: what the triangle rays hold), for leaf tests that lay
+// rays out lane by lane.
 struct FourBoxRays {
   __m256d scaled[3], reciprocal[3];
   int exponents[lanes];
   int y_bits, z_bits, swap_bits;
+  __m256d shear[3];
 };
 
 // prepare_shared_origin_bundle_avx2 for four of its rays, but for their box rays:
@@ -320,10 +323,13 @@ bool prepare_four_rays_with(const SceneBvh& bvh, const Ray* rays, __m256d min_t_
     set_triangle_axes(triangle_ray, (z_bits >> r & 1) ? 2 : (y_bits >> r & 1), (swap_bits >> r & 1) != 0);
     triangle_ray.parallel = false;  // the largest component is at least 2^-1000
   }
+  box.shear[0] = _mm256_div_pd(d_kx, d_kz);
+  box.shear[1] = _mm256_div_pd(d_ky, d_kz);
+  box.shear[2] = _mm256_div_pd(_mm256_set1_pd(1.0), d_kz);
   alignas(32) double shear_x[lanes], shear_y[lanes], shear_z[lanes], largest_of[lanes];
-  _mm256_store_pd(shear_x, _mm256_div_pd(d_kx, d_kz));
-  _mm256_store_pd(shear_y, _mm256_div_pd(d_ky, d_kz));
-  _mm256_store_pd(shear_z, _mm256_div_pd(_mm256_set1_pd(1.0), d_kz));
+  _mm256_store_pd(shear_x, box.shear[0]);
+  _mm256_store_pd(shear_y, box.shear[1]);
+  _mm256_store_pd(shear_z, box.shear[2]);
   _mm256_store_pd(largest_of, largest);
 
   // Box space: the direction scaled by 2^-exponent (exact; the power of two built
@@ -777,9 +783,15 @@ bool trace_large_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin&
   alignas(32) float inverse[3][count], min_threshold[count];
   int positive_bits[3] = {0, 0, 0}, y_bits = 0, z_bits = 0, swap_bits = 0;
   const __m256d sign = _mm256_set1_pd(-0.0), zero = _mm256_setzero_pd(), tiny = _mm256_set1_pd(box_zero);
+  SharedCornerRays wide;  // filled in only for wide_leaves
   for (int first = 0; first < count; first += lanes) {
     FourBoxRays box;
     if (!prepare_four_rays(bvh, origin, rays + first, min_t, triangle_rays + first, searches + first, box)) return false;
+    if (wide_leaves) {
+      _mm256_store_pd(wide.shear_x + first, box.shear[0]);
+      _mm256_store_pd(wide.shear_y + first, box.shear[1]);
+      _mm256_store_pd(wide.shear_z + first, box.shear[2]);
+    }
     for (int axis = 0; axis < 3; ++axis) {
       const __m256d d = box.scaled[axis];
       const __m256d is_zero = _mm256_cmp_pd(_mm256_andnot_pd(sign, d), tiny, _CMP_LT_OQ);
@@ -805,14 +817,8 @@ bool trace_large_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin&
   // Every ray starts at the origin bitwise (the caller checked) and none is parallel.
   const bool shared_corners = uniform(y_bits) && uniform(z_bits) && uniform(swap_bits);
   BundleLeafTest<count> leaf_test{leaf_tests.data(), shared_corners};
-  SharedCornerRays wide;
   if (shared_corners && wide_leaves) {
-    for (int r = 0; r < count; ++r) {
-      wide.shear_x[r] = triangle_rays[r].shear_x, wide.shear_y[r] = triangle_rays[r].shear_y;
-      wide.shear_z[r] = triangle_rays[r].shear_z;
-    }
-    for (int axis = 0; axis < 3; ++axis) wide.origin[axis] = triangle_rays[0].origin[axis];
-    wide.kx = triangle_rays[0].kx, wide.ky = triangle_rays[0].ky, wide.kz = triangle_rays[0].kz;
+    wide.shared = &triangle_rays[0];
     wide.min_t = min_t;
     leaf_test.wide = &wide;
     leaf_test.searches = searches;

@@ -260,11 +260,11 @@ inline constexpr int large_bundle = 16;
 }  // namespace
 
 // The rays of a sixteen-ray bundle that share their origin bit for bit and their axis
-// order (kx, ky, kz), none parallel, as the AVX-512 leaf test reads them: each ray's shears in its lane.
+// order (kx, ky, kz), none parallel, as the AVX-512 leaf test reads them: each ray's
+// shears in its lane, and the origin and axis order they share from ray 0's triangle ray.
 struct alignas(64) SharedCornerRays {
   double shear_x[large_bundle], shear_y[large_bundle], shear_z[large_bundle];
-  double origin[3];
-  int kx, ky, kz;
+  const TriangleRay* shared;
   double min_t;
 };
 

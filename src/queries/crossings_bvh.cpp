@@ -45,17 +45,16 @@ void for_each_bvh_crossing(const SceneBvh& bvh, const Ray& ray, double t_min, do
   // the exact signs side by side, and only those it cannot reject take the exact test.
 #ifdef RAYCAST_HAVE_SIMD_KERNELS
   const bool filter = detail::active_traversal_kernel() != detail::TraversalKernel::generic;
+  const auto candidate_lanes = [&](const BvhPacket& packet) {
+    return filter ? detail::crossing_candidates_avx2(packet, crossing_ray) : 0xfu;
+  };
 #else
-  const bool filter = false;
+  const auto candidate_lanes = [](const BvhPacket&) { return 0xfu; };
 #endif
   detail::walk_all(bvh, ray, t_min, t_max, [&](const BvhPacket* first, std::uint32_t count) {
     for (std::uint32_t k = 0; k < count; ++k) {
       const BvhPacket& packet = first[k];
-#ifdef RAYCAST_HAVE_SIMD_KERNELS
-      const unsigned candidates = filter ? detail::crossing_candidates_avx2(packet, crossing_ray) : 0xf;
-#else
-      const unsigned candidates = 0xf;
-#endif
+      const unsigned candidates = candidate_lanes(packet);
       for (int lane = 0; lane < bvh_packet_width; ++lane) {
         const std::int32_t object = packet.object[lane];
         if (object < 0 || !wanted(object)) continue;  // an unused lane, or another object
