@@ -23,7 +23,8 @@ struct HitArrays {
 // Throws std::invalid_argument, naming the argument and the first bad ray, when
 // a batch holds a ray the queries cannot answer exactly: a non-finite or huge
 // (over max_coordinate) origin or direction component, a zero direction, a NaN
-// t bound or t_min > t_max. Every batch query assumes a checked batch.
+// t bound or t_min > t_max. Every batch query but cast_rays (which checks its rays
+// itself) assumes a checked batch.
 void check_ray_batch(const RayBatch& batch);
 
 // For each ray k, its first hit with t_min(k) <= t <= t_max(k): the nearest hit at or
@@ -32,7 +33,9 @@ void check_ray_batch(const RayBatch& batch);
 // fast path (bvh, built from scene) does the work, or with Accelerator::exhaustive
 // the exact path itself, first_hit; in parallel (oneTBB), and rays that share an
 // origin go through the BVH sixteen at a time. Stops with Cancelled when *cancel is
-// set. The results do not depend on the number of threads.
+// set. The results do not depend on the number of threads. Throws what
+// check_ray_batch throws for a batch that fails it (each range of rays is checked as it
+// is traced, which saves a pass over the rays); out then holds unfinished results.
 void cast_rays(const Scene& scene, const SceneBvh& bvh, const RayBatch& batch, const HitArrays& out,
                const CancelFlag* cancel = nullptr, Accelerator accelerator = Accelerator::bvh);
 

@@ -217,7 +217,7 @@ void bind_scene(nb::module_& m) {
              const raycast::HitArrays out{t, object, primitive, uv, normal};
              run_query(threads, n >= large_batch, [&](const raycast::CancelFlag* cancel) {
                std::shared_lock lock(h.objects_lock);
-               raycast::check_ray_batch(batch);
+               // (cast_rays checks the rays itself, range by range as it traces them.)
                static const raycast::SceneBvh no_bvh;
                const raycast::SceneBvh& bvh = search == raycast::Accelerator::bvh ? h.current_bvh() : no_bvh;
                raycast::cast_rays(h.scene, bvh, batch, out, cancel, search);

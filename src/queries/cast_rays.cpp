@@ -160,52 +160,78 @@ bool usable_contiguous_rays(const RayBatch& batch, std::size_t first, std::size_
   return usable;
 }
 
+// Which ranges of a batch hold a bad ray: each range gets one verdict without a branch
+// per ray, and the lowest failing range is kept, so that the error can name the
+// batch's first bad ray whatever the threads did.
+class BatchChecker {
+ public:
+  explicit BatchChecker(const RayBatch& batch)
+      : batch_(batch),
+        contiguous_(batch.direction_stride == 3 && (batch.origin_stride == 0 || batch.origin_stride == 3)),
+        first_bad_range_(batch.count) {}
+
+  // Whether rays first .. first + n - 1 are all usable and no range has failed so far
+  // (once one has, the rest are only checked); a failing range is remembered.
+  bool check(std::size_t first, std::size_t n) {
+    bool usable;
+    if (contiguous_) {
+      usable = usable_contiguous_rays(batch_, first, n);
+    } else {
+      usable = true;
+      for (std::size_t k = first; k != first + n; ++k) usable &= usable_ray(batch_, k);
+    }
+    if (usable) return first_bad_range_.load(std::memory_order_relaxed) == batch_.count;
+    std::size_t seen = first_bad_range_.load();
+    while (first < seen && !first_bad_range_.compare_exchange_weak(seen, first)) {
+    }
+    return false;
+  }
+
+  // After every range was checked: throws for the batch's first bad ray, if any.
+  void throw_first_bad_ray() const {
+    for (std::size_t k = first_bad_range_.load(); k < batch_.count; ++k) {
+      const double* o = batch_.origins + k * batch_.origin_stride;
+      const double* d = batch_.directions + k * batch_.direction_stride;
+      if (!(usable_coordinate(o[0]) && usable_coordinate(o[1]) && usable_coordinate(o[2])))
+        bad_ray("origins", k, "has a component that is not finite or exceeds 1e60 in magnitude");
+      if (!(usable_coordinate(d[0]) && usable_coordinate(d[1]) && usable_coordinate(d[2])))
+        bad_ray("directions", k, "has a component that is not finite or exceeds 1e60 in magnitude");
+      if (d[0] == 0 && d[1] == 0 && d[2] == 0) bad_ray("directions", k, "is the zero vector");
+      const double low = batch_.min_t(k), high = batch_.max_t(k);
+      if (std::isnan(low)) bad_ray("t_min", k, "is NaN");
+      if (std::isnan(high)) bad_ray("t_max", k, "is NaN");
+      if (low > high) bad_ray("t_min", k, "exceeds t_max");
+    }
+  }
+
+ private:
+  const RayBatch& batch_;
+  bool contiguous_;
+  std::atomic<std::size_t> first_bad_range_;
+};
+
 }  // namespace
 
 void check_ray_batch(const RayBatch& batch) {
   // In parallel: a check of 10 M rays should cost no more than a small part of casting them.
-  // Each range gets one verdict without a branch per ray; then the first failing range
-  // is walked ray by ray, so that the error names the batch's first bad ray whatever
-  // the threads did.
-  const bool contiguous = batch.direction_stride == 3 && (batch.origin_stride == 0 || batch.origin_stride == 3);
-  std::atomic<std::size_t> first_bad_range{batch.count};
+  BatchChecker checker(batch);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, batch.count, batch_grain),
-                    [&](const tbb::blocked_range<std::size_t>& range) {
-    bool usable;
-    if (contiguous) {
-      usable = usable_contiguous_rays(batch, range.begin(), range.size());
-    } else {
-      usable = true;
-      for (std::size_t k = range.begin(); k != range.end(); ++k) usable &= usable_ray(batch, k);
-    }
-    if (usable) return;
-    std::size_t seen = first_bad_range.load();
-    while (range.begin() < seen && !first_bad_range.compare_exchange_weak(seen, range.begin())) {
-    }
-  });
-  for (std::size_t k = first_bad_range.load(); k < batch.count; ++k) {
-    const double* o = batch.origins + k * batch.origin_stride;
-    const double* d = batch.directions + k * batch.direction_stride;
-    if (!(usable_coordinate(o[0]) && usable_coordinate(o[1]) && usable_coordinate(o[2])))
-      bad_ray("origins", k, "has a component that is not finite or exceeds 1e60 in magnitude");
-    if (!(usable_coordinate(d[0]) && usable_coordinate(d[1]) && usable_coordinate(d[2])))
-      bad_ray("directions", k, "has a component that is not finite or exceeds 1e60 in magnitude");
-    if (d[0] == 0 && d[1] == 0 && d[2] == 0) bad_ray("directions", k, "is the zero vector");
-    const double low = batch.min_t(k), high = batch.max_t(k);
-    if (std::isnan(low)) bad_ray("t_min", k, "is NaN");
-    if (std::isnan(high)) bad_ray("t_max", k, "is NaN");
-    if (low > high) bad_ray("t_min", k, "exceeds t_max");
-  }
+                    [&](const tbb::blocked_range<std::size_t>& range) { checker.check(range.begin(), range.size()); });
+  checker.throw_first_bad_ray();
 }
 
 void cast_rays(const Scene& scene, const SceneBvh& bvh, const RayBatch& batch, const HitArrays& out,
                const CancelFlag* cancel, Accelerator accelerator) {
   // One origin for every ray (a camera, a lidar): its per-origin values are made once.
   std::optional<BvhOrigin> shared_origin;
-  if (batch.origin_stride == 0 && batch.count > 0)
+  if (batch.origin_stride == 0 && batch.count > 0 && usable_coordinate(batch.origins[0]) &&
+      usable_coordinate(batch.origins[1]) && usable_coordinate(batch.origins[2]))
     shared_origin = make_bvh_origin(bvh, batch.ray(0).origin);
   // Cancel is checked per group: a group of the exhaustive loop over a big mesh takes
-  // milliseconds.
+  // milliseconds. Each band or range of rays is checked just before it is traced (one
+  // read of the rays from memory, not two); a bad one is not traced, and once every
+  // range is checked the batch's first bad ray is reported.
+  BatchChecker checker(batch);
   const std::size_t width = batch.image_width;
   if (width > 0 && batch.count % width == 0) {
     // An image's rays, row by row: traced in 4 x 4 pixel blocks, bands of four rows at a time.
@@ -213,7 +239,9 @@ void cast_rays(const Scene& scene, const SceneBvh& bvh, const RayBatch& batch, c
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, bands), [&](const tbb::blocked_range<std::size_t>& range) {
       GroupTracer tracer(scene, bvh, batch, shared_origin, accelerator, out);
       std::size_t indices[GroupTracer::group_size];
-      for (std::size_t band = range.begin(); band != range.end(); ++band)
+      for (std::size_t band = range.begin(); band != range.end(); ++band) {
+        const std::size_t first_row = 4 * band, rows = std::min<std::size_t>(4, height - first_row);
+        if (!checker.check(first_row * width, rows * width)) continue;
         for (std::size_t j0 = 0; j0 < width; j0 += 4) {
           if (cancelled(cancel)) return;
           std::size_t n = 0;
@@ -221,10 +249,12 @@ void cast_rays(const Scene& scene, const SceneBvh& bvh, const RayBatch& batch, c
             for (std::size_t j = j0; j < std::min(j0 + 4, width); ++j) indices[n++] = i * width + j;
           tracer.trace(indices, n);
         }
+      }
     });
   } else {
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, batch.count, batch_grain),
                       [&](const tbb::blocked_range<std::size_t>& range) {
+      if (!checker.check(range.begin(), range.size())) return;
       GroupTracer tracer(scene, bvh, batch, shared_origin, accelerator, out);
       std::size_t indices[GroupTracer::group_size];
       for (std::size_t first = range.begin(); first < range.end(); first += GroupTracer::group_size) {
@@ -236,6 +266,7 @@ void cast_rays(const Scene& scene, const SceneBvh& bvh, const RayBatch& batch, c
     });
   }
   if (cancelled(cancel)) throw Cancelled();
+  checker.throw_first_bad_ray();
 }
 
 }  // namespace raycast

@@ -427,9 +427,23 @@ TEST(RayQueries, CancelStopsEveryQuery) {
 // kind of bad value, in the first, a middle and the last range, in every layout (own
 // origins, one shared origin, Open3D's rows of six; one t range or one per ray), is
 // found and named with its ray (the first bad ray, when a later one is bad too), and a
-// batch without one passes.
+// batch without one passes. cast_rays, which checks each range (or band of an image's
+// rows) as it traces it, rejects the same rays with the same errors.
 TEST(CheckRayBatch, FindsEveryBadRayInEveryLayout) {
-  const std::size_t count = 3 * batch_grain + 17;
+  const std::size_t count = 3 * batch_grain + 17;  // = 107 x 115: also an image 107 rays wide
+  const std::size_t image_width = 107;
+  Scene scene;
+  scene.objects.push_back(Sphere{{0, 0, 3}, 1});
+  const SceneBvh bvh = build_scene_bvh(scene);
+  std::vector<double> t(count), uv(2 * count), normal(3 * count);
+  std::vector<std::int32_t> object(count), primitive(count);
+  const HitArrays out{t.data(), object.data(), primitive.data(), uv.data(), normal.data()};
+  // The checking calls: check_ray_batch, cast_rays on a flat batch and on an image's rays.
+  const auto check_with = [&](RayBatch batch, int call) {
+    if (call == 0) return check_ray_batch(batch);
+    batch.image_width = call == 2 ? image_width : 0;
+    cast_rays(scene, bvh, batch, out);
+  };
   struct Layout {
     std::size_t origin_stride, direction_stride;
     bool own_t;
@@ -486,7 +500,7 @@ TEST(CheckRayBatch, FindsEveryBadRayInEveryLayout) {
         batch.origins = layout.origin_stride == 6 ? rows.data() : shared_origins ? shared_origin : own_origins.data();
         batch.t_min = t_min.data(), batch.t_max = t_max.data();
         batch.t_min_stride = batch.t_max_stride = layout.own_t ? 1 : 0;
-        EXPECT_NO_THROW(check_ray_batch(batch));
+        for (int call = 0; call < 3; ++call) EXPECT_NO_THROW(check_with(batch, call)) << call;
         double* origin = const_cast<double*>(batch.origins) + at * batch.origin_stride;
         double* direction = const_cast<double*>(batch.directions) + at * batch.direction_stride;
         const std::size_t t_at = layout.own_t ? at : 0;
@@ -500,13 +514,16 @@ TEST(CheckRayBatch, FindsEveryBadRayInEveryLayout) {
         const std::string where = "layout " + std::to_string(layout.origin_stride) + "/" +
                                   std::to_string(layout.direction_stride) + (layout.own_t ? " own t" : " one t") +
                                   ", ray " + std::to_string(at) + ", " + bad.field + " " + std::to_string(bad.value);
-        try {
-          check_ray_batch(batch);
-          ADD_FAILURE() << where << ": accepted";
-        } catch (const std::invalid_argument& error) {
-          const std::string message = error.what();
-          EXPECT_NE(message.find(bad.message), std::string::npos) << where << ": " << message;
-          EXPECT_NE(message.find("ray " + std::to_string(at) + " "), std::string::npos) << where << ": " << message;
+        for (int call = 0; call < 3; ++call) {
+          try {
+            check_with(batch, call);
+            ADD_FAILURE() << where << ", call " << call << ": accepted";
+          } catch (const std::invalid_argument& error) {
+            const std::string message = error.what();
+            EXPECT_NE(message.find(bad.message), std::string::npos) << where << ", call " << call << ": " << message;
+            EXPECT_NE(message.find("ray " + std::to_string(at) + " "), std::string::npos)
+                << where << ", call " << call << ": " << message;
+          }
         }
       }
     }
