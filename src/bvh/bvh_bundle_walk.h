@@ -218,6 +218,7 @@ struct OwnPlaneNumerators {
 // rays out lane by lane.
 struct FourBoxRays {
   __m256d scaled[3], reciprocal[3];
+  __m256d scale;  // 2^exponent (box t over exact t), exactly
   int exponents[lanes];
   int y_bits, z_bits, swap_bits;
   __m256d shear[3];
@@ -279,6 +280,7 @@ bool prepare_four_rays_with(const SceneBvh& bvh, const Ray* rays, __m256d min_t_
   const __m256i exponent_bits = _mm256_and_si256(_mm256_castpd_si256(largest), _mm256_set1_epi64x(0x7ffLL << 52));
   const __m256d unit = _mm256_castsi256_pd(_mm256_sub_epi64(_mm256_set1_epi64x(2046LL << 52), exponent_bits));
   const __m256d one = _mm256_set1_pd(1.0);
+  box.scale = _mm256_castsi256_pd(exponent_bits);
   box.scaled[0] = _mm256_mul_pd(dx, unit), box.scaled[1] = _mm256_mul_pd(dy, unit), box.scaled[2] = _mm256_mul_pd(dz, unit);
   for (int axis = 0; axis < 3; ++axis) box.reciprocal[axis] = _mm256_div_pd(one, box.scaled[axis]);
   int* exponents = box.exponents;

@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <fstream>
 #include <iterator>
 #include <limits>
@@ -268,6 +269,95 @@ TEST(BvhLeaf, OriginBracketsAreTheNeighbouringFloats) {
     ASSERT_EQ(above[1], expected_above(-o)) << o;
     ASSERT_LT(static_cast<double>(below[0]), o);
     ASSERT_GT(static_cast<double>(above[0]), o);
+  }
+}
+
+// prepare_four_rays_avx2 sets up four rays with their own origins side by side (the
+// soundness checks, the origins' float brackets, the box rays and the triangle rays);
+// each ray must get exactly what the one-ray set-up gives it, field by field and bit
+// for bit: origins on and off float values, of every sign and size (past the sound
+// range too), directions with zero, negative-zero, tiny and huge components, min_t
+// of every size; scenes with and without a sphere (which bounds sound origins further).
+TEST(Bvh, FourRaySetUpIsTheOneRaySetUp) {
+  if (!detail::traversal_kernel_available(detail::TraversalKernel::avx2)) GTEST_SKIP() << "no AVX2 on this CPU";
+  std::mt19937_64 random(317);
+  std::uniform_real_distribution<double> mantissa(-1, 1);
+  std::uniform_int_distribution<int> exponent(-160, 26), pick(0, 15);
+  const auto coordinate = [&](bool direction) {
+    const double x = std::ldexp(mantissa(random), exponent(random));
+    switch (pick(random)) {
+      case 0: return static_cast<double>(static_cast<float>(x));  // exactly a float
+      case 1: return direction ? 0.0 : static_cast<double>(static_cast<float>(x));
+      case 2: return direction ? -0.0 : x;
+      case 3: return direction ? std::ldexp(mantissa(random), -70) : std::ldexp(x, 40);  // below box_zero / unsound
+      case 4: return direction ? std::ldexp(mantissa(random), 1010) : -x;                 // an unsound direction
+      default: return direction ? mantissa(random) : std::ldexp(mantissa(random), 2);
+    }
+  };
+  for (const bool with_sphere : {false, true}) {
+    Scene scene;
+    scene.objects.push_back(make_torus_knot(2, 3, 1, 0.25, 60, 8));
+    if (with_sphere) scene.objects.push_back(Sphere{{0.5, 0.5, 0.5}, 1e-3});
+    const SceneBvh bvh = build_scene_bvh(scene);
+    ASSERT_TRUE(bvh.loose.empty());
+    int set_up = 0, refused = 0;
+    for (int group = 0; group < 200000; ++group) {
+      Ray rays[4];
+      double min_t[4];
+      bool all_sound = true;
+      for (int r = 0; r < 4; ++r) {
+        rays[r].origin = Vector3d(coordinate(false), coordinate(false), coordinate(false));
+        rays[r].direction = Vector3d(coordinate(true), coordinate(true), coordinate(true));
+        const int kind = pick(random);
+        min_t[r] = kind == 0 ? 0.0 : kind == 1 ? std::ldexp(mantissa(random), 1001) : std::abs(coordinate(false));
+        const double largest = rays[r].direction.cwiseAbs().maxCoeff();
+        all_sound = all_sound && detail::origin_is_sound(bvh, rays[r].origin) &&
+                    detail::direction_is_sound(rays[r], min_t[r], largest);
+      }
+      detail::TriangleRay triangle_rays[4];
+      detail::Search searches[4];
+      detail::BoxRay box_rays[4];
+      const bool prepared = detail::prepare_four_rays_avx2(bvh, rays, min_t, triangle_rays, searches, box_rays);
+      ASSERT_EQ(prepared, all_sound) << "group " << group;
+      if (!prepared) {
+        ++refused;
+        continue;
+      }
+      ++set_up;
+      for (int r = 0; r < 4; ++r) {
+        float below[3], above[3];
+        detail::make_origin_brackets(rays[r].origin, below, above);
+        const int box_exponent = detail::box_exponent(rays[r].direction.cwiseAbs().maxCoeff());
+        detail::BoxRay expected;
+        detail::make_box_ray(rays[r], below, above, min_t[r], box_exponent, expected);
+        const detail::BoxRay& actual = box_rays[r];
+        const auto fbits = [](float x) { return std::bit_cast<std::uint32_t>(x); };
+        for (int axis = 0; axis < 3; ++axis) {
+          ASSERT_EQ(fbits(actual.origin_near[axis]), fbits(expected.origin_near[axis])) << group << " " << r << " " << axis;
+          ASSERT_EQ(fbits(actual.origin_far[axis]), fbits(expected.origin_far[axis])) << group << " " << r << " " << axis;
+          ASSERT_EQ(fbits(actual.inverse[axis]), fbits(expected.inverse[axis])) << group << " " << r << " " << axis;
+          ASSERT_EQ(actual.near_offset[axis], expected.near_offset[axis]) << group << " " << r;
+          ASSERT_EQ(actual.far_offset[axis], expected.far_offset[axis]) << group << " " << r;
+        }
+        ASSERT_EQ(fbits(actual.min_threshold), fbits(expected.min_threshold)) << group << " " << r << " " << min_t[r];
+        const detail::TriangleRay triangle = detail::make_triangle_ray(rays[r]);
+        const detail::TriangleRay& t = triangle_rays[r];
+        ASSERT_EQ(std::memcmp(t.origin, triangle.origin, sizeof t.origin), 0);
+        ASSERT_EQ(t.kx, triangle.kx);
+        ASSERT_EQ(t.ky, triangle.ky);
+        ASSERT_EQ(t.kz, triangle.kz);
+        ASSERT_EQ(bits(t.shear_x), bits(triangle.shear_x));
+        ASSERT_EQ(bits(t.shear_y), bits(triangle.shear_y));
+        ASSERT_EQ(bits(t.shear_z), bits(triangle.shear_z));
+        ASSERT_EQ(t.parallel, triangle.parallel);
+        ASSERT_EQ(bits(searches[r].threshold_scale),
+                  bits(detail::power_of_two(box_exponent) * (1 + 2 * detail::traversal_slack)));
+        ASSERT_FALSE(searches[r].found);
+      }
+    }
+    // Both branches, many times.
+    EXPECT_GT(set_up, 1000);
+    EXPECT_GT(refused, 1000);
   }
 }
 
