@@ -93,12 +93,10 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
   set_source_files_properties(src/bvh/bvh_traverse_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
   target_sources(raycast PRIVATE src/queries/crossings_avx2.cpp)
   set_source_files_properties(src/queries/crossings_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
-  # The AVX-512 leaf test and bundle walk likewise (AVX-512F). -mfma only because Eigen's headers refuse
+  # The AVX-512 leaf test likewise (AVX-512F). -mfma only because Eigen's headers refuse
   # -mavx512f without it; -ffp-contract=off still keeps every multiply and add separate.
   target_sources(raycast PRIVATE src/bvh/bvh_leaf_avx512.cpp)
   set_source_files_properties(src/bvh/bvh_leaf_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f;-mfma")
-  target_sources(raycast PRIVATE src/bvh/bvh_bundle_avx512.cpp)
-  set_source_files_properties(src/bvh/bvh_bundle_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f;-mfma")
   target_compile_definitions(raycast PRIVATE RAYCAST_HAVE_SIMD_KERNELS)
 endif()
 target_include_directories(raycast PUBLIC

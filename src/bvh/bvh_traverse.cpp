@@ -87,8 +87,7 @@ TraversalKernel chosen_kernel() {
   return TraversalKernel::generic;
 }
 
-// Whether the AVX2 walk runs (the avx512 kernel is that walk with an AVX-512 walk and
-// leaf tests for sixteen-ray bundles of viewing rays).
+// Whether the AVX2 walk runs (the avx512 kernel is that walk with AVX-512 leaf tests).
 bool simd_walk() { return chosen_kernel() != TraversalKernel::generic; }
 
 }  // namespace
@@ -419,10 +418,9 @@ void trace_large_bundle(const SceneBvh& bvh, const BvhOrigin& origin, const Ray*
   TriangleRay triangle_rays[16];
   BoxRay box_rays[16];
   if (simd_walk() && all_start_at(rays, 16, origin.origin)) {
-    const bool traced = chosen_kernel() == TraversalKernel::avx512
-                            ? detail::trace_large_shared_origin_bundle_avx512(bvh, origin, rays, min_t, searches)
-                            : detail::trace_large_shared_origin_bundle_avx2(bvh, origin, rays, min_t, searches, false);
-    if (traced) return;
+    if (detail::trace_large_shared_origin_bundle_avx2(bvh, origin, rays, min_t, searches,
+                                                      chosen_kernel() == TraversalKernel::avx512))
+      return;
     if (detail::prepare_shared_origin_bundle_avx2(bvh, origin, 16, rays, min_t, triangle_rays, searches, box_rays)) {
       detail::traverse_bundle_avx2(bvh, 16, rays, triangle_rays, min_t, searches, box_rays);
       return;

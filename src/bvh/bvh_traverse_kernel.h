@@ -320,19 +320,14 @@ bool prepare_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin& ori
 bool trace_large_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays, double min_t,
                                            Search* searches, bool wide_leaves);
 
-// trace_large_shared_origin_bundle_avx2 with wide leaves, the walk itself built for
-// AVX-512F: sixteen rays' entries in one register (only call when the CPU has AVX-512F).
-bool trace_large_shared_origin_bundle_avx512(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays,
-                                             double min_t, Search* searches);
-
 // The walk of a bundle of count rays (small_bundle or large_bundle) together, each
 // with its own box tests, thresholds and leaf tests (AVX2 only): every node is
 // fetched once for the whole bundle.
 void traverse_bundle_avx2(const SceneBvh& bvh, int count, const Ray* rays, const TriangleRay* triangle_rays,
                           double min_t, Search* searches, const BoxRay* box_rays);
 
-// The traversal kernels, best first: avx512 is the avx2 walk but for sixteen-ray
-// bundles of viewing rays, whose walk and leaf tests use AVX-512.
+// The traversal kernels, best first: avx512 is the avx2 walk with AVX-512 leaf tests
+// for sixteen-ray bundles of viewing rays.
 enum class TraversalKernel { avx512, avx2, generic };
 
 // Whether this build and CPU can run a kernel.
