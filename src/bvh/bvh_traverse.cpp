@@ -87,6 +87,9 @@ TraversalKernel chosen_kernel() {
   return TraversalKernel::generic;
 }
 
+// When bundles take the AVX-512 leaf test (set_wide_leaf_policy).
+std::atomic<detail::WideLeafPolicy> wide_leaf_policy_now{detail::WideLeafPolicy::adaptive};
+
 // Whether the AVX2 walk runs (the avx512 kernel is that walk with AVX-512 leaf tests).
 bool simd_walk() { return chosen_kernel() != TraversalKernel::generic; }
 
@@ -95,6 +98,8 @@ bool simd_walk() { return chosen_kernel() != TraversalKernel::generic; }
 bool detail::traversal_kernel_available(TraversalKernel kernel) { return cpu_offers(kernel); }
 TraversalKernel detail::active_traversal_kernel() { return chosen_kernel(); }
 void detail::limit_traversal_kernel(TraversalKernel kernel) { kernel_limit = kernel; }
+void detail::set_wide_leaf_policy(WideLeafPolicy policy) { wide_leaf_policy_now.store(policy, std::memory_order_relaxed); }
+detail::WideLeafPolicy detail::wide_leaf_policy() { return wide_leaf_policy_now.load(std::memory_order_relaxed); }
 
 namespace {
 

@@ -667,6 +667,28 @@ void walk_bundle(const SceneBvh& bvh, const Search* searches, const SharedSlabTe
   }
 }
 
+// How a thread's recent bundle leaves went for the AVX-512 leaf test: each leaf it would
+// pay on (wide_pays) counted among all. Used only where most of them would: executing
+// AVX-512 instructions here and there slows the code around them on this CPU (a render of
+// the height field, where 3% of bundle leaves would take it, was 3.5% slower with it on),
+// while where most leaves take it (the soup, 80%) it is 20% faster. The answers are the
+// same either way; only the speed depends on this history.
+struct WideLeafHistory {
+  static constexpr std::uint32_t window = 4096;  // leaves per verdict
+  std::uint32_t leaves = 0, worthy = 0;
+  bool use = true;
+  bool always = false;  // WideLeafPolicy::always: use it whatever the history says
+  void count(bool pays) {
+    ++leaves;
+    worthy += pays;
+    if (leaves == window) {
+      use = 10 * worthy >= 7 * leaves;
+      leaves = worthy = 0;
+    }
+  }
+};
+thread_local WideLeafHistory wide_leaf_history;
+
 // The leaf test of a bundle walk: each live ray's exact test of the leaf's packets.
 // When the rays share their origin bitwise and their axis order (shared_corners:
 // neighbouring viewing rays, none parallel), they subtract the same origin coordinate
@@ -679,6 +701,7 @@ struct BundleLeafTest {
   // CPU with AVX-512F), else null.
   const SharedCornerRays* wide = nullptr;
   Search* searches = nullptr;
+  WideLeafHistory* history = nullptr;  // set with wide
 
   // Whether the AVX-512 test is the cheaper for these active rays: it tests four
   // triangles (one register each) per group of eight with a live ray, the AVX2 test
@@ -689,9 +712,13 @@ struct BundleLeafTest {
   }
 
   void operator()(const BvhPacket* first, std::uint32_t count, unsigned active) const {
-    if (wide != nullptr && !(count & leaf_has_spheres) && wide_pays(active)) {
-      test_shared_corner_leaf_avx512(first, count, active, *wide, searches);
-      return;
+    if (wide != nullptr && !(count & leaf_has_spheres)) {
+      const bool pays = wide_pays(active);
+      history->count(pays);
+      if (pays && (history->use || history->always)) {
+        test_shared_corner_leaf_avx512(first, count, active, *wide, searches);
+        return;
+      }
     }
     if (shared_corners && !(count & leaf_has_spheres)) {
       for (std::uint32_t k = 0; k < count; ++k) {
@@ -915,7 +942,13 @@ bool trace_large_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin&
     leaf_test.wide = &wide;
     leaf_test.searches = searches;
   }
+  // (The thread's history is read and written once per bundle: a thread_local is slower
+  // to reach than a local from a shared library, such as the Python module.)
+  WideLeafHistory history = wide_leaf_history;
+  history.always = wide_leaf_policy() == WideLeafPolicy::always;
+  leaf_test.history = &history;
   walk_bundle<count>(bvh, searches, &slab_test, nullptr, leaf_test);
+  wide_leaf_history = history;
   return true;
 }
 

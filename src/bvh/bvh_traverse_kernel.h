@@ -341,6 +341,14 @@ void limit_traversal_kernel(TraversalKernel kernel);
 // The kernel the fast path runs now: the best the CPU offers within the limit.
 TraversalKernel active_traversal_kernel();
 
+// When the avx512 kernel's bundles take the AVX-512 leaf test: wherever it pays for a
+// leaf's rays, but only while most of the thread's recent bundle leaves are such
+// (adaptive, the default), or at every such leaf (always: for tests, which must reach
+// it whatever the scene). The answers are the same either way.
+enum class WideLeafPolicy { adaptive, always };
+void set_wide_leaf_policy(WideLeafPolicy policy);
+WideLeafPolicy wide_leaf_policy();
+
 // The walk with plain scalar box tests, for any x86-64 (or other) CPU.
 void traverse_generic(const SceneBvh& bvh, const Ray& ray, const TriangleRay& triangle_ray, double min_t,
                       Search& search, const BoxRay& box_ray);

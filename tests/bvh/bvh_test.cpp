@@ -406,8 +406,11 @@ void expect_same_hits_on_mesh(const Mesh& mesh, const std::string& name) {
 void expect_same_hits_with_kernel(detail::TraversalKernel kernel, const std::string& name) {
   if (!detail::traversal_kernel_available(kernel)) GTEST_SKIP() << name << ": not on this CPU";
   detail::limit_traversal_kernel(kernel);
+  // The AVX-512 leaf test at every leaf where it pays, whatever the thread's recent leaves.
+  detail::set_wide_leaf_policy(detail::WideLeafPolicy::always);
   expect_same_hits_on_mesh(make_torus_knot(2, 3, 1, 0.25, 300, 16), name);
   expect_same_hits_on_mesh(make_height_field(60, 7), name + " height field");
+  detail::set_wide_leaf_policy(detail::WideLeafPolicy::adaptive);
   detail::limit_traversal_kernel(detail::TraversalKernel::avx512);
 }
 TEST(Bvh, GenericKernel) { expect_same_hits_with_kernel(detail::TraversalKernel::generic, "generic kernel"); }

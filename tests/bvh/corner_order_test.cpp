@@ -179,6 +179,7 @@ TEST(CornerOrder, BvhGivesTheSameHitsAndTBitsForAllSixOrders) {
     for (std::size_t k = 0; k < eye_rays.size(); ++k) exact_eye[k] = first_hit(scene, eye_rays[k], 0);
     for (const auto kernel : kernels) {
       detail::limit_traversal_kernel(kernel);
+      detail::set_wide_leaf_policy(detail::WideLeafPolicy::always);  // reach the AVX-512 leaf test
       std::vector<std::optional<Hit>> bundled(eye_rays.size());
       first_hits_bvh(scene, bvh, origin, eye_rays, 0, bundled);
       int failures = 0;
@@ -210,6 +211,7 @@ TEST(CornerOrder, BvhGivesTheSameHitsAndTBitsForAllSixOrders) {
       }
     }
   }
+  detail::set_wide_leaf_policy(detail::WideLeafPolicy::adaptive);
   detail::limit_traversal_kernel(detail::TraversalKernel::avx512);
   EXPECT_GT(hits, 6 * 4500);
 }
