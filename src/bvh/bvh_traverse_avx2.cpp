@@ -677,7 +677,6 @@ struct WideLeafHistory {
   static constexpr std::uint32_t window = 4096;  // leaves per verdict
   std::uint32_t leaves = 0, worthy = 0;
   bool use = true;
-  bool always = false;  // WideLeafPolicy::always: use it whatever the history says
   void count(bool pays) {
     ++leaves;
     worthy += pays;
@@ -702,6 +701,7 @@ struct BundleLeafTest {
   const SharedCornerRays* wide = nullptr;
   Search* searches = nullptr;
   WideLeafHistory* history = nullptr;  // set with wide
+  bool always_wide = false;            // WideLeafPolicy::always: whatever the history says
 
   // Whether the AVX-512 test is the cheaper for these active rays: it tests four
   // triangles (one register each) per group of eight with a live ray, the AVX2 test
@@ -715,7 +715,7 @@ struct BundleLeafTest {
     if (wide != nullptr && !(count & leaf_has_spheres)) {
       const bool pays = wide_pays(active);
       history->count(pays);
-      if (pays && (history->use || history->always)) {
+      if (pays && (always_wide || history->use)) {
         test_shared_corner_leaf_avx512(first, count, active, *wide, searches);
         return;
       }
@@ -811,33 +811,50 @@ bool four_origins_are_sound(const SceneBvh& bvh, __m256d ox, __m256d oy, __m256d
   return _mm256_movemask_pd(sound) == 0xf;
 }
 
+// The slab choice of four rays along one axis from their side-by-side set-up, as
+// make_box_ray_from makes it: where each ray goes up the axis (or is taken as not moving
+// along it: all ones in positive) and the float reciprocals (2^100 where not moving).
+struct FourSlabs {
+  __m256d positive;
+  __m128 inverse;
+};
+FourSlabs four_slabs(const FourBoxRays& box, int axis) {
+  const __m256d d = box.scaled[axis];
+  const __m256d is_zero = _mm256_cmp_pd(_mm256_andnot_pd(_mm256_set1_pd(-0.0), d), _mm256_set1_pd(box_zero), _CMP_LT_OQ);
+  const __m256d positive = _mm256_or_pd(is_zero, _mm256_cmp_pd(d, _mm256_setzero_pd(), _CMP_GT_OQ));
+  const __m128 inverse = _mm_blendv_ps(_mm256_cvtpd_ps(box.reciprocal[axis]), _mm_set1_ps(0x1p100f),
+                                       _mm_castsi128_ps(narrow_mask(is_zero)));
+  return {positive, inverse};
+}
+
+// box_min_threshold for four rays: min_t 2^e (1 - 2 slack) to float, one float down
+// where it rounded up.
+__m128 four_min_thresholds(__m256d min_t, const FourBoxRays& box) {
+  const __m256d min_box_t = _mm256_mul_pd(_mm256_mul_pd(min_t, box.scale), _mm256_set1_pd(1 - 2 * traversal_slack));
+  const __m128 rounded = _mm256_cvtpd_ps(min_box_t);
+  const __m128i rounded_up = narrow_mask(_mm256_cmp_pd(_mm256_cvtps_pd(rounded), min_box_t, _CMP_GT_OQ));
+  return _mm_castsi128_ps(_mm_add_epi32(_mm_castps_si128(rounded), rounded_up));
+}
+
 // make_four_box_rays for four rays with their own origins and min_t, lane by lane
 // side by side: each lane gets make_box_ray_from's values (the same conversions and
 // choices) and the brackets make_origin_brackets gives its origin.
 void make_four_own_origin_box_rays(const FourBoxRays& box, const __m256d* origin, __m256d min_t, BoxRay* box_rays) {
-  const __m256d sign = _mm256_set1_pd(-0.0), zero = _mm256_setzero_pd(), tiny = _mm256_set1_pd(box_zero);
   alignas(16) float near_of[3][lanes], far_of[3][lanes], inverse_of[3][lanes];
   int positive_bits[3];
   for (int axis = 0; axis < 3; ++axis) {
     __m128 below, above;
     four_origin_brackets(origin[axis], below, above);
-    const __m256d d = box.scaled[axis];
-    const __m256d is_zero = _mm256_cmp_pd(_mm256_andnot_pd(sign, d), tiny, _CMP_LT_OQ);
-    const __m256d positive = _mm256_or_pd(is_zero, _mm256_cmp_pd(d, zero, _CMP_GT_OQ));
-    const __m128 positive_lanes = _mm_castsi128_ps(narrow_mask(positive));
-    positive_bits[axis] = _mm256_movemask_pd(positive);
+    const FourSlabs slabs = four_slabs(box, axis);
+    const __m128 positive_lanes = _mm_castsi128_ps(narrow_mask(slabs.positive));
+    positive_bits[axis] = _mm256_movemask_pd(slabs.positive);
     // (As make_box_ray_from: the near bracket is the one that makes the entry no later.)
     _mm_store_ps(near_of[axis], _mm_blendv_ps(below, above, positive_lanes));
     _mm_store_ps(far_of[axis], _mm_blendv_ps(above, below, positive_lanes));
-    _mm_store_ps(inverse_of[axis], _mm_blendv_ps(_mm256_cvtpd_ps(box.reciprocal[axis]), _mm_set1_ps(0x1p100f),
-                                                 _mm_castsi128_ps(narrow_mask(is_zero))));
+    _mm_store_ps(inverse_of[axis], slabs.inverse);
   }
-  // box_min_threshold: min_t 2^e (1 - 2 slack) to float, one float down where it rounded up.
-  const __m256d min_box_t = _mm256_mul_pd(_mm256_mul_pd(min_t, box.scale), _mm256_set1_pd(1 - 2 * traversal_slack));
-  const __m128 rounded = _mm256_cvtpd_ps(min_box_t);
-  const __m128i rounded_up = narrow_mask(_mm256_cmp_pd(_mm256_cvtps_pd(rounded), min_box_t, _CMP_GT_OQ));
   alignas(16) float min_threshold[lanes];
-  _mm_store_ps(min_threshold, _mm_castsi128_ps(_mm_add_epi32(_mm_castps_si128(rounded), rounded_up)));
+  _mm_store_ps(min_threshold, four_min_thresholds(min_t, box));
   for (int r = 0; r < lanes; ++r) {
     BoxRay& ray = box_rays[r];
     for (int axis = 0; axis < 3; ++axis) {
@@ -901,7 +918,7 @@ bool trace_large_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin&
   // per lane what make_box_ray_from gives the ray (the same conversions).
   alignas(32) float inverse[3][count], min_threshold[count];
   int positive_bits[3] = {0, 0, 0}, y_bits = 0, z_bits = 0, swap_bits = 0;
-  const __m256d sign = _mm256_set1_pd(-0.0), zero = _mm256_setzero_pd(), tiny = _mm256_set1_pd(box_zero);
+  const __m256d min_t_vector = _mm256_set1_pd(min_t);
   SharedCornerRays wide;  // filled in only for wide_leaves
   for (int first = 0; first < count; first += lanes) {
     FourBoxRays box;
@@ -912,17 +929,12 @@ bool trace_large_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin&
       _mm256_store_pd(wide.shear_z + first, box.shear[2]);
     }
     for (int axis = 0; axis < 3; ++axis) {
-      const __m256d d = box.scaled[axis];
-      const __m256d is_zero = _mm256_cmp_pd(_mm256_andnot_pd(sign, d), tiny, _CMP_LT_OQ);
-      const __m256d positive = _mm256_or_pd(is_zero, _mm256_cmp_pd(d, zero, _CMP_GT_OQ));
-      positive_bits[axis] |= _mm256_movemask_pd(positive) << first;
-      // (An all-ones mask is a negative NaN: narrowed to float it keeps the sign bit blendv reads.)
-      const __m128 reciprocal = _mm256_cvtpd_ps(box.reciprocal[axis]);
-      _mm_store_ps(inverse[axis] + first,
-                   _mm_blendv_ps(reciprocal, _mm_set1_ps(0x1p100f), _mm256_cvtpd_ps(is_zero)));
+      const FourSlabs slabs = four_slabs(box, axis);
+      positive_bits[axis] |= _mm256_movemask_pd(slabs.positive) << first;
+      _mm_store_ps(inverse[axis] + first, slabs.inverse);
     }
     y_bits |= box.y_bits << first, z_bits |= box.z_bits << first, swap_bits |= box.swap_bits << first;
-    for (int r = 0; r < lanes; ++r) min_threshold[first + r] = box_min_threshold(min_t, box.exponents[r]);
+    _mm_store_ps(min_threshold + first, four_min_thresholds(min_t_vector, box));
   }
   constexpr int all = (1 << count) - 1;
   const auto uniform = [](int bits) { return bits == 0 || bits == all; };
@@ -945,8 +957,8 @@ bool trace_large_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin&
   // (The thread's history is read and written once per bundle: a thread_local is slower
   // to reach than a local from a shared library, such as the Python module.)
   WideLeafHistory history = wide_leaf_history;
-  history.always = wide_leaf_policy() == WideLeafPolicy::always;
   leaf_test.history = &history;
+  leaf_test.always_wide = wide_leaf_policy() == WideLeafPolicy::always;
   walk_bundle<count>(bvh, searches, &slab_test, nullptr, leaf_test);
   wide_leaf_history = history;
   return true;
