@@ -670,7 +670,7 @@ void walk_bundle(const SceneBvh& bvh, const Search* searches, const SharedSlabTe
 // How a thread's recent bundle leaves went for the AVX-512 leaf test: each leaf it would
 // pay on (wide_pays) counted among all. Used only where most of them would: executing
 // AVX-512 instructions here and there slows the code around them on this CPU (a render of
-// the height field, where 3% of bundle leaves would take it, was 3.5% slower with it on),
+// the height field, where 3% of bundle leaves would take it, was 4-5% slower with it on),
 // while where most leaves take it (the soup, 80%) it is 20% faster. The answers are the
 // same either way; only the speed depends on this history.
 struct WideLeafHistory {
