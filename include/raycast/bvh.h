@@ -159,6 +159,11 @@ struct BvhOrigin {
   bool sound = false;                                // the float walk can vouch for rays from here
   float below[3] = {0, 0, 0}, above[3] = {0, 0, 0};  // floats strictly below / above each coordinate
   std::vector<double> plane_numerators;              // (point - origin) . normal of each of bvh.planes
+  // The tree's box (its root's children's) minus the origin, each coordinate rounded, for
+  // bundles that surely miss the whole tree; culls false when there is nothing to test
+  // against (an empty tree, loose primitives, an origin that is not sound).
+  bool culls = false;
+  double box_lower[3] = {0, 0, 0}, box_upper[3] = {0, 0, 0};
 };
 
 // The per-origin values of a scene BVH's fast path for rays from origin.

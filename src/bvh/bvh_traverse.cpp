@@ -379,6 +379,20 @@ BvhOrigin make_bvh_origin(const SceneBvh& bvh, const Eigen::Vector3d& origin) {
   // The numerator of intersect_plane, the same expression on the same operands.
   o.plane_numerators.reserve(bvh.planes.size());
   for (const BvhPlane& plane : bvh.planes) o.plane_numerators.push_back((plane.plane.point - origin).dot(plane.plane.normal));
+  // The whole tree's box, for bundle_misses_tree (empty slots hold an inverted box).
+  o.culls = o.sound && !bvh.nodes.empty() && bvh.loose.empty();
+  if (o.culls) {
+    const BvhNode& root = bvh.nodes[0];
+    const float* lower[3] = {root.lower_x, root.lower_y, root.lower_z};
+    const float* upper[3] = {root.upper_x, root.upper_y, root.upper_z};
+    for (int axis = 0; axis < 3; ++axis) {
+      const double low = *std::min_element(lower[axis], lower[axis] + bvh_width);
+      const double high = *std::max_element(upper[axis], upper[axis] + bvh_width);
+      o.box_lower[axis] = low - origin[axis];
+      o.box_upper[axis] = high - origin[axis];
+      o.culls = o.culls && std::isfinite(o.box_lower[axis]) && std::isfinite(o.box_upper[axis]);
+    }
+  }
   return o;
 }
 
@@ -448,6 +462,52 @@ std::optional<Hit> complete_search(const Scene& scene, const SceneBvh& bvh, cons
   return Hit{found.object, found.triangle, found.t, triangle_normal(listed[0], listed[1], listed[2])};
 }
 
+// Whether no ray of a bundle from origin.origin can hit anything in the tree at t >= min_t:
+// each ray, as the real line o + t d, stays outside the tree's box for every t >= min_t.
+// The box holds every hit point the exact tests can compute (the pad above), so such a
+// ray's only hits are the planes'; the bundle then skips its set-up and walk.
+// The test takes the bundle's hull of directions [lo, hi] axis by axis. Along an axis
+// where every d > 0, a ray is within the slab for t in [N_lower / d, N_upper / d]
+// (N = bound - origin), and for t in [N_upper / d, N_lower / d] where every d < 0.
+// On either side of 0, N / d is monotonic in d, decreasing where N >= 0 and increasing
+// where N < 0, so over the hull it is least at d = (N >= 0 ? hi : lo) and greatest at
+// d = (N >= 0 ? lo : hi); rounding is monotonic too. Those bound every ray's entry from
+// below and its exit from above; an axis whose hull holds 0 gives no bound. The latest
+// entry past the earliest exit, over the axes, then holds for every ray.
+// Each computed quotient is within 2^-51 |q| + 2^-1000 of its real value (the rounded
+// N, the division, or an underflow); the margins below are far wider. A quotient that
+// overflowed makes a NaN or an infinite bound there, and then nothing is culled.
+}  // namespace
+
+bool detail::bundle_misses_tree(const BvhOrigin& origin, const Ray* rays, int count, double min_t) {
+  // Only where the walk would take the rays (direction_is_sound); others go their own way.
+  if (!origin.culls || !(min_t >= 0) || !(min_t <= 0x1p1000)) return false;
+  double lo[3], hi[3], sum[3];
+  for (int axis = 0; axis < 3; ++axis) lo[axis] = hi[axis] = sum[axis] = rays[0].direction[axis];
+  for (int r = 1; r < count; ++r)
+    for (int axis = 0; axis < 3; ++axis) {
+      const double d = rays[r].direction[axis];
+      lo[axis] = std::min(lo[axis], d), hi[axis] = std::max(hi[axis], d), sum[axis] += d;
+    }
+  double enter = -std::numeric_limits<double>::infinity(), exit = std::numeric_limits<double>::infinity();
+  for (int axis = 0; axis < 3; ++axis) {
+    // A NaN or an infinite component makes the sum NaN or infinite (min and max would pass a NaN over).
+    if (!std::isfinite(sum[axis]) || !(std::max(-lo[axis], hi[axis]) <= 0x1p1000)) return false;
+    if (!(lo[axis] > 0) && !(hi[axis] < 0)) continue;
+    const auto least = [&](double n) { return n / (n >= 0 ? hi[axis] : lo[axis]); };
+    const auto greatest = [&](double n) { return n / (n >= 0 ? lo[axis] : hi[axis]); };
+    const double lower = origin.box_lower[axis], upper = origin.box_upper[axis];
+    const bool up = lo[axis] > 0;
+    enter = std::max(enter, least(up ? lower : upper));
+    exit = std::min(exit, greatest(up ? upper : lower));
+  }
+  const double enter_low = enter - std::abs(enter) * 0x1p-40 - 0x1p-1000;
+  const double exit_high = exit + std::abs(exit) * 0x1p-40 + 0x1p-1000;
+  return enter_low > exit_high || exit_high < min_t;
+}
+
+namespace {
+
 // first_hits_bvh for a tree with nothing in it (no boxed or loose primitives):
 // only the planes, each ray tested against them as intersect_plane does (from the
 // origin's precomputed numerators when the ray starts there: the same expression
@@ -500,6 +560,12 @@ void first_hits(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& origin
   std::size_t first = 0;
   Search searches[16];
   for (; first + 16 <= rays.size(); first += 16) {
+    if (all_start_at(rays.data() + first, 16, origin.origin) && detail::bundle_misses_tree(origin, rays.data() + first, 16, min_t)) {
+      // Nothing in the tree for any of them: only the planes.
+      first_hits_of_planes(bvh, origin, rays.subspan(first, 16), min_t, hits.subspan(first, 16));
+      if (refs) std::fill_n(refs + first, 16, BvhTriangleRef{});
+      continue;
+    }
     trace_large_bundle(bvh, origin, rays.data() + first, min_t, searches);
     BvhTriangleRef previous;  // the previous ray's triangle (packet null: none)
     for (int r = 0; r < 16; ++r) {

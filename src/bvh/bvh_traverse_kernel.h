@@ -259,6 +259,11 @@ inline constexpr int large_bundle = 16;
 
 }  // namespace
 
+// Whether none of count rays, each starting at origin.origin bit for bit, can hit
+// anything in the tree at t >= min_t: a conservative test of the whole bundle against
+// the tree's box (bvh_traverse.cpp gives the argument). False whenever it cannot tell.
+bool bundle_misses_tree(const BvhOrigin& origin, const Ray* rays, int count, double min_t);
+
 // The rays of a sixteen-ray bundle that share their origin bit for bit and their axis
 // order (kx, ky, kz), none parallel, as the AVX-512 leaf test reads them: each ray's
 // shears in its lane, and the origin and axis order they share from ray 0's triangle ray.

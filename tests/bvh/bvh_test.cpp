@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <cstring>
 #include <fstream>
+#include <iostream>
 #include <iterator>
 #include <limits>
 #include <random>
@@ -359,6 +360,92 @@ TEST(Bvh, FourRaySetUpIsTheOneRaySetUp) {
     EXPECT_GT(set_up, 1000);
     EXPECT_GT(refused, 1000);
   }
+}
+
+// The closed box [low, high] as 12 triangles, outward.
+Mesh box_mesh(const Vector3d& low, const Vector3d& high) {
+  Mesh mesh;
+  for (int k = 0; k < 8; ++k)
+    mesh.vertices.emplace_back(k & 1 ? high.x() : low.x(), k & 2 ? high.y() : low.y(), k & 4 ? high.z() : low.z());
+  mesh.triangles = {{0, 2, 1}, {1, 2, 3}, {4, 5, 6}, {5, 7, 6}, {0, 1, 4}, {1, 5, 4},
+                    {2, 6, 3}, {3, 6, 7}, {0, 4, 2}, {2, 4, 6}, {1, 3, 5}, {3, 7, 5}};
+  return mesh;
+}
+
+// Sixteen-ray bundles from one eye that surely miss the whole tree take only the planes
+// (detail::bundle_misses_tree). The tree is a closed box mesh (a ray that enters the
+// tree's box hits it) with a sphere inside; a plane lies beside it. Eyes all around the
+// box and inside it, bundles aimed at its corners and edges at spreads from 1e-9 to 0.5,
+// so that many straddle its outline, in every octant, min_t 0, 1 or beyond the box: every
+// ray must get first_hit's answer bit for bit, and every culled bundle must have no hit in
+// the tree (first_hit on the scene without its plane).
+TEST(Bvh, BundlesThatMissTheTreeGetOnlyThePlanes) {
+  const Vector3d low(-1, -0.5, -0.3), high(1, 0.7, 0.9);
+  Scene scene = scene_of({box_mesh(low, high), Sphere{{0.2, 0.1, 0.3}, 0.25}, Plane{{0, 0, -2}, {0.1, 0.2, 1}}});
+  Scene tree_only = scene;
+  tree_only.objects.pop_back();
+  const SceneBvh bvh = build_scene_bvh(scene);
+  std::mt19937_64 random(2026);
+  std::uniform_real_distribution<double> unit(0, 1);
+  const auto between = [&](double a, double b) { return a + (b - a) * unit(random); };
+  const auto random_unit = [&] {
+    Vector3d v;
+    do v = Vector3d(between(-1, 1), between(-1, 1), between(-1, 1));
+    while (v.norm() < 0.1 || v.norm() > 1);
+    return v.normalized();
+  };
+  int culled = 0, kept_without_tree_hits = 0, with_tree_hits = 0, failures = 0;
+  for (int bundle = 0; bundle < 20000 && failures < 5; ++bundle) {
+    // The eye: outside the box (up to 3 box sizes away) or, one bundle in five, inside.
+    Vector3d eye;
+    const bool inside = bundle % 5 == 0;
+    do
+      for (int axis = 0; axis < 3; ++axis)
+        eye[axis] = inside ? between(low[axis], high[axis]) : between(3 * low[axis] - 2 * high[axis], 3 * high[axis] - 2 * low[axis]);
+    while (!inside && (eye.array() > low.array()).all() && (eye.array() < high.array()).all());
+    // The target: a corner, or a point on an edge, nudged off it.
+    Vector3d target;
+    const int free_axis = static_cast<int>(random() % 4);  // 3: a corner
+    for (int axis = 0; axis < 3; ++axis)
+      target[axis] = axis == free_axis ? between(low[axis], high[axis]) : (random() % 2 ? high[axis] : low[axis]);
+    target += std::pow(10.0, between(-9, -1)) * random_unit();
+    const Vector3d aim = target - eye;
+    const double spread = aim.norm() * std::pow(10.0, between(-9, std::log10(0.5)));
+    const Vector3d across = random_unit().cross(aim).normalized(), up = aim.cross(across).normalized();
+    const double min_t = bundle % 3 == 0 ? 0.0 : bundle % 3 == 1 ? 1.0 : between(0.5, 4);
+    std::vector<Ray> rays;
+    for (int i = 0; i < 4; ++i)
+      for (int j = 0; j < 4; ++j) rays.push_back(Ray{eye, aim + spread * ((i - 1.5) * up + (j - 1.5) * across)});
+    std::vector<std::optional<Hit>> hits(16);
+    const BvhOrigin origin = make_bvh_origin(bvh, eye);
+    first_hits_bvh(scene, bvh, origin, rays, min_t, hits);
+    const bool cull = detail::bundle_misses_tree(origin, rays.data(), 16, min_t);
+    bool tree_hit = false;
+    for (int r = 0; r < 16 && failures < 5; ++r) {
+      const std::optional<Hit> expected = first_hit(scene, rays[r], min_t);
+      const bool same = expected.has_value() == hits[r].has_value() &&
+                        (!expected || (expected->object == hits[r]->object && expected->triangle == hits[r]->triangle &&
+                                       bits(expected->t) == bits(hits[r]->t) && expected->normal == hits[r]->normal));
+      const bool hits_tree = first_hit(tree_only, rays[r], min_t).has_value();
+      tree_hit = tree_hit || hits_tree;
+      if (!same || (cull && hits_tree)) {
+        ++failures;
+        ADD_FAILURE() << "bundle " << bundle << " ray " << r << " from (" << eye.transpose() << ") direction ("
+                      << rays[r].direction.transpose() << ") min_t " << min_t << (cull ? " culled" : " walked")
+                      << ": exact " << (expected ? std::to_string(expected->object) : "miss") << ", fast "
+                      << (hits[r] ? std::to_string(hits[r]->object) : "miss");
+      }
+    }
+    culled += cull;
+    kept_without_tree_hits += !cull && !tree_hit;
+    with_tree_hits += tree_hit;
+  }
+  // Every branch is taken often: culled, walked with no tree hit (the outline's grazers), walked with hits.
+  EXPECT_GT(culled, 3000);
+  EXPECT_GT(kept_without_tree_hits, 300);
+  EXPECT_GT(with_tree_hits, 3000);
+  std::cout << "culled " << culled << ", walked without a tree hit " << kept_without_tree_hits << ", with tree hits "
+            << with_tree_hits << "\n";
 }
 
 TEST(Bvh, EmptyScenesAndMeshes) {
