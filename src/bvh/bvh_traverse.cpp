@@ -41,6 +41,8 @@
 #include <span>
 #include <stdexcept>
 
+#include <emmintrin.h>
+
 #include "bvh_leaf.h"
 #include "bvh_traverse_kernel.h"
 #include "raycast/bvh.h"
@@ -481,14 +483,30 @@ std::optional<Hit> complete_search(const Scene& scene, const SceneBvh& bvh, cons
 
 bool detail::bundle_misses_tree(const BvhOrigin& origin, const Ray* rays, int count, double min_t) {
   // Only where the walk would take the rays (direction_is_sound); others go their own way.
-  if (!origin.culls || !(min_t >= 0) || !(min_t <= 0x1p1000)) return false;
-  double lo[3], hi[3], sum[3];
-  for (int axis = 0; axis < 3; ++axis) lo[axis] = hi[axis] = sum[axis] = rays[0].direction[axis];
-  for (int r = 1; r < count; ++r)
-    for (int axis = 0; axis < 3; ++axis) {
-      const double d = rays[r].direction[axis];
-      lo[axis] = std::min(lo[axis], d), hi[axis] = std::max(hi[axis], d), sum[axis] += d;
-    }
+  if (!origin.culls || !(min_t >= 0) || !(min_t <= 0x1p1000) || count < 2 || count % 2 != 0) return false;
+  // The hull and sums, x and y in one SSE2 register, z in another (minpd and maxpd are
+  // std::min and std::max lane by lane); rays r and r + count / 2 into separate
+  // accumulators, so that the two chains overlap. count is even.
+  const int half = count / 2;
+  const auto xy_of = [&](int r) { return _mm_loadu_pd(rays[r].direction.data()); };
+  const auto z_of = [&](int r) { return _mm_set_sd(rays[r].direction.z()); };
+  __m128d low_xy = xy_of(0), high_xy = low_xy, sum_xy = low_xy, low_z = z_of(0), high_z = low_z, sum_z = low_z;
+  __m128d low_xy2 = xy_of(half), high_xy2 = low_xy2, sum_xy2 = low_xy2, low_z2 = z_of(half), high_z2 = low_z2,
+          sum_z2 = low_z2;
+  for (int r = 1; r < half; ++r) {
+    const __m128d xy = xy_of(r), z = z_of(r), xy2 = xy_of(half + r), z2 = z_of(half + r);
+    low_xy = _mm_min_pd(low_xy, xy), high_xy = _mm_max_pd(high_xy, xy), sum_xy = _mm_add_pd(sum_xy, xy);
+    low_z = _mm_min_sd(low_z, z), high_z = _mm_max_sd(high_z, z), sum_z = _mm_add_sd(sum_z, z);
+    low_xy2 = _mm_min_pd(low_xy2, xy2), high_xy2 = _mm_max_pd(high_xy2, xy2), sum_xy2 = _mm_add_pd(sum_xy2, xy2);
+    low_z2 = _mm_min_sd(low_z2, z2), high_z2 = _mm_max_sd(high_z2, z2), sum_z2 = _mm_add_sd(sum_z2, z2);
+  }
+  alignas(16) double lo[4], hi[4], sum[4];
+  _mm_store_pd(lo, _mm_min_pd(low_xy, low_xy2));
+  _mm_store_pd(hi, _mm_max_pd(high_xy, high_xy2));
+  _mm_store_pd(sum, _mm_add_pd(sum_xy, sum_xy2));
+  _mm_store_pd(lo + 2, _mm_min_sd(low_z, low_z2));
+  _mm_store_pd(hi + 2, _mm_max_sd(high_z, high_z2));
+  _mm_store_pd(sum + 2, _mm_add_sd(sum_z, sum_z2));
   double enter = -std::numeric_limits<double>::infinity(), exit = std::numeric_limits<double>::infinity();
   for (int axis = 0; axis < 3; ++axis) {
     // A NaN or an infinite component makes the sum NaN or infinite (min and max would pass a NaN over).
