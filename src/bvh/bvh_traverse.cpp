@@ -537,15 +537,7 @@ void first_hits_of_planes(const SceneBvh& bvh, const BvhOrigin& origin, std::spa
     const Ray& ray = rays[k];
     const bool from_origin = std::memcmp(ray.origin.data(), origin.origin.data(), 3 * sizeof(double)) == 0;
     double best_t = 0;
-    std::size_t best = bvh.planes.size();
-    for (std::size_t p = 0; p < bvh.planes.size(); ++p) {
-      const Plane& plane = bvh.planes[p].plane;
-      const double denominator = ray.direction.dot(plane.normal);
-      if (denominator == 0) continue;
-      const double numerator = from_origin ? origin.plane_numerators[p] : (plane.point - ray.origin).dot(plane.normal);
-      const double t = numerator / denominator;
-      if (t >= min_t && (best == bvh.planes.size() || t < best_t)) best_t = t, best = p;
-    }
+    const std::size_t best = detail::nearest_plane(bvh, origin, ray, from_origin, min_t, best_t);
     if (best == bvh.planes.size())
       hits[k] = std::nullopt;
     else

@@ -259,6 +259,25 @@ inline constexpr int large_bundle = 16;
 
 }  // namespace
 
+// The nearest of bvh's planes that ray hits at t >= min_t, as first_hit finds it among
+// the planes: intersect_plane's operations (the numerator precomputed in origin when
+// from_origin, the ray starting there bit for bit: the same expression on the same
+// operands), the earlier plane on equal t (planes are in object order). Its index in
+// bvh.planes with t in best_t, or bvh.planes.size() when there is none.
+inline std::size_t nearest_plane(const SceneBvh& bvh, const BvhOrigin& origin, const Ray& ray, bool from_origin,
+                                 double min_t, double& best_t) {
+  std::size_t best = bvh.planes.size();
+  for (std::size_t p = 0; p < bvh.planes.size(); ++p) {
+    const Plane& plane = bvh.planes[p].plane;
+    const double denominator = ray.direction.dot(plane.normal);
+    if (denominator == 0) continue;
+    const double numerator = from_origin ? origin.plane_numerators[p] : (plane.point - ray.origin).dot(plane.normal);
+    const double t = numerator / denominator;
+    if (t >= min_t && (best == bvh.planes.size() || t < best_t)) best_t = t, best = p;
+  }
+  return best;
+}
+
 // Whether none of count rays, each starting at origin.origin bit for bit, can hit
 // anything in the tree at t >= min_t: a conservative test of the whole bundle against
 // the tree's box (bvh_traverse.cpp gives the argument). False whenever it cannot tell.

@@ -7,10 +7,12 @@
 #include <cstring>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include "bvh/bvh_traverse_kernel.h"
 #include "ray_grid.h"
 #include "raycast/bvh.h"
 #include "raycast/first_hit.h"
@@ -43,6 +45,15 @@ Image make_image(int width, int height, int channels) {
   return image;
 }
 
+// The images options asks for, black.
+Images make_images(const RenderOptions& options) {
+  Images images;
+  if (options.passes.id) images.id = make_image(options.width, options.height, 3);
+  if (options.passes.depth) images.depth = make_image(options.width, options.height, 1);
+  if (options.passes.normal) images.normal = make_image(options.width, options.height, 3);
+  return images;
+}
+
 }  // namespace
 
 std::array<std::uint8_t, 3> id_colour(int object) { return colour_map[object % 9]; }
@@ -68,10 +79,7 @@ Images render_with(const Camera& camera, const RenderOptions& options, const Fir
   const int width = options.width, height = options.height;
   if (width <= 0 || height <= 0) throw std::invalid_argument("image size must be positive");
 
-  Images images;
-  if (options.passes.id) images.id = make_image(width, height, 3);
-  if (options.passes.depth) images.depth = make_image(width, height, 1);
-  if (options.passes.normal) images.normal = make_image(width, height, 3);
+  Images images = make_images(options);
 
   // Each pixel is written by exactly one task, so the images do not depend on how
   // the work is shared among threads. Pixels go in blocks (bands of block_height
@@ -123,6 +131,38 @@ Images render_with(const Camera& camera, const RenderOptions& options, const Fir
   return images;
 }
 
+// A scene with nothing in its tree (only planes, or nothing at all): each pixel's viewing
+// ray (the grid's bits) against the planes exactly as first_hits_bvh tests them
+// (detail::nearest_plane, min_t 1), row by row, each plane's colours worked out once: no
+// blocks of rays, no hit records. The same images as render_with's (a test checks).
+Images render_planes_only(const SceneBvh& bvh, const BvhOrigin& eye, const Camera& camera, const RenderOptions& options) {
+  const int width = options.width, height = options.height;
+  if (width <= 0 || height <= 0) throw std::invalid_argument("image size must be positive");
+  Images images = make_images(options);
+  std::vector<std::array<std::uint8_t, 3>> plane_id(bvh.planes.size()), plane_normal(bvh.planes.size());
+  for (std::size_t p = 0; p < bvh.planes.size(); ++p) {
+    plane_id[p] = id_colour(bvh.planes[p].object);
+    plane_normal[p] = normal_colour(bvh.planes[p].plane.normal);
+  }
+  const detail::RayGrid grid = detail::make_ray_grid(camera, width, height);
+  std::atomic<int> rows_finished = 0;
+  tbb::parallel_for(tbb::blocked_range<int>(0, height, block_height), [&](const tbb::blocked_range<int>& rows) {
+    for (int i = rows.begin(); i != rows.end(); ++i)
+      for (int j = 0; j < width; ++j) {
+        const Ray ray = detail::grid_ray(grid, i, j);  // viewing_ray's bits, from the eye
+        double t = 0;
+        const std::size_t p = detail::nearest_plane(bvh, eye, ray, true, 1.0, t);
+        if (p == bvh.planes.size()) continue;  // background stays black
+        const std::size_t pixel = static_cast<std::size_t>(i) * width + j;
+        if (options.passes.id) std::ranges::copy(plane_id[p], &images.id.pixels[3 * pixel]);
+        if (options.passes.depth) images.depth.pixels[pixel] = depth_grey(camera.focal_length, t, ray.direction);
+        if (options.passes.normal) std::ranges::copy(plane_normal[p], &images.normal.pixels[3 * pixel]);
+      }
+    if (options.rows_done) options.rows_done(rows_finished += static_cast<int>(rows.size()));
+  });
+  return images;
+}
+
 double milliseconds_since(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
 }
@@ -133,6 +173,7 @@ Images render(const Scene& scene, const SceneBvh& bvh, const Camera& camera, con
   // A block's pixels go through the tree together (same answers, fewer fetches);
   // what depends only on the eye, which all viewing rays share, is computed once.
   const BvhOrigin eye = make_bvh_origin(bvh, camera.eye);
+  if (bvh.nodes.empty() && bvh.loose.empty()) return render_planes_only(bvh, eye, camera, options);
   return render_with(camera, options, [&](const std::array<Ray, block_pixels>& rays, int n, std::array<std::optional<Hit>, block_pixels>& hits) {
     first_hits_bvh(scene, bvh, eye, std::span<const Ray>(rays.data(), n), 1.0, hits);
   });

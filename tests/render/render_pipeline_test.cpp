@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <bit>
 #include <cstdint>
 #include <random>
@@ -72,16 +73,31 @@ Scene scene_of(std::vector<Object> objects) {
   return scene;
 }
 
+// The fast path's images against the exhaustive loop's, with every pass and with some;
+// the progress callback reaches the image's height on both.
 void expect_same_images(const Scene& scene, const std::string& what) {
-  RenderOptions options;
-  options.width = 203, options.height = 117;  // blocks cut at the right and bottom edges
-  options.accelerator = Accelerator::bvh;
-  const Images fast = render(scene, options);
-  options.accelerator = Accelerator::exhaustive;
-  const Images exact = render(scene, options);
-  EXPECT_EQ(fast.id.pixels, exact.id.pixels) << what;
-  EXPECT_EQ(fast.depth.pixels, exact.depth.pixels) << what;
-  EXPECT_EQ(fast.normal.pixels, exact.normal.pixels) << what;
+  for (const Passes passes : {Passes{}, Passes{false, true, false}, Passes{true, false, true}}) {
+    RenderOptions options;
+    options.width = 203, options.height = 117;  // blocks cut at the right and bottom edges
+    options.passes = passes;
+    std::atomic<int> most_rows = 0;
+    options.rows_done = [&](int rows) {
+      for (int seen = most_rows.load(); rows > seen && !most_rows.compare_exchange_weak(seen, rows);) {
+      }
+    };
+    options.accelerator = Accelerator::bvh;
+    const Images fast = render(scene, options);
+    EXPECT_EQ(most_rows.load(), options.height) << what;
+    most_rows = 0;
+    options.accelerator = Accelerator::exhaustive;
+    const Images exact = render(scene, options);
+    EXPECT_EQ(most_rows.load(), options.height) << what;
+    EXPECT_EQ(fast.id.pixels, exact.id.pixels) << what;
+    EXPECT_EQ(fast.depth.pixels, exact.depth.pixels) << what;
+    EXPECT_EQ(fast.normal.pixels, exact.normal.pixels) << what;
+    EXPECT_EQ(fast.id.pixels.empty(), !passes.id) << what;
+    EXPECT_EQ(fast.depth.pixels.empty(), !passes.depth) << what;
+  }
 }
 
 TEST(RenderPipeline, ScenesWithoutBoxedPrimitivesRenderAsTheExhaustiveLoop) {
