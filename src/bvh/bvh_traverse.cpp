@@ -464,6 +464,8 @@ std::optional<Hit> complete_search(const Scene& scene, const SceneBvh& bvh, cons
   return Hit{found.object, found.triangle, found.t, triangle_normal(listed[0], listed[1], listed[2])};
 }
 
+}  // namespace
+
 // Whether no ray of a bundle from origin.origin can hit anything in the tree at t >= min_t:
 // each ray, as the real line o + t d, stays outside the tree's box for every t >= min_t.
 // The box holds every hit point the exact tests can compute (the pad above), so such a
@@ -479,8 +481,6 @@ std::optional<Hit> complete_search(const Scene& scene, const SceneBvh& bvh, cons
 // Each computed quotient is within 2^-51 |q| + 2^-1000 of its real value (the rounded
 // N, the division, or an underflow); the margins below are far wider. A quotient that
 // overflowed makes a NaN or an infinite bound there, and then nothing is culled.
-}  // namespace
-
 bool detail::bundle_misses_tree(const BvhOrigin& origin, const Ray* rays, int count, double min_t) {
   // Only where the walk would take the rays (direction_is_sound); others go their own way.
   if (!origin.culls || !(min_t >= 0) || !(min_t <= 0x1p1000) || count < 2 || count % 2 != 0) return false;
