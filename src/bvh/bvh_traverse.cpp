@@ -431,14 +431,15 @@ void trace_bundle(const SceneBvh& bvh, const BvhOrigin& origin, const std::array
     if (walks[r]) walk(bvh, rays[r], min_t, triangle_rays[r], searches[r], box_rays[r]);
 }
 
-// The searches of sixteen rays: one large bundle when they can take it together, else four of four.
-void trace_large_bundle(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays, double min_t,
-                        Search* searches) {
+// The searches of sixteen rays: one large bundle when they can take it together, else four of four
+// (from_origin: whether all sixteen start at origin.origin bit for bit).
+void trace_large_bundle(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays, bool from_origin,
+                        double min_t, Search* searches) {
   static_assert(detail::large_bundle == 16);
 #ifdef RAYCAST_HAVE_SIMD_KERNELS
   TriangleRay triangle_rays[16];
   BoxRay box_rays[16];
-  if (simd_walk() && all_start_at(rays, 16, origin.origin)) {
+  if (simd_walk() && from_origin) {
     if (detail::trace_large_shared_origin_bundle_avx2(bvh, origin, rays, min_t, searches,
                                                       chosen_kernel() == TraversalKernel::avx512))
       return;
@@ -570,13 +571,15 @@ void first_hits(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& origin
   std::size_t first = 0;
   Search searches[16];
   for (; first + 16 <= rays.size(); first += 16) {
-    if (all_start_at(rays.data() + first, 16, origin.origin) && detail::bundle_misses_tree(origin, rays.data() + first, 16, min_t)) {
+    // Whether the sixteen rays start at the origin bit for bit (so that its values apply).
+    const bool from_origin = all_start_at(rays.data() + first, 16, origin.origin);
+    if (from_origin && detail::bundle_misses_tree(origin, rays.data() + first, 16, min_t)) {
       // Nothing in the tree for any of them: only the planes.
       first_hits_of_planes(bvh, origin, rays.subspan(first, 16), min_t, hits.subspan(first, 16));
       if (refs) std::fill_n(refs + first, 16, BvhTriangleRef{});
       continue;
     }
-    trace_large_bundle(bvh, origin, rays.data() + first, min_t, searches);
+    trace_large_bundle(bvh, origin, rays.data() + first, from_origin, min_t, searches);
     BvhTriangleRef previous;  // the previous ray's triangle (packet null: none)
     for (int r = 0; r < 16; ++r) {
       // Neighbouring pixels often hit the same triangle: the same corners give the same

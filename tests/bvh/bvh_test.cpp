@@ -38,6 +38,21 @@ using Eigen::Vector3d;
 
 std::uint64_t bits(double x) { return std::bit_cast<std::uint64_t>(x); }
 
+// A hit as the failure messages show it.
+std::string describe(const std::optional<Hit>& hit) {
+  if (!hit) return std::string("miss");
+  return std::to_string(hit->object) + "/" + std::to_string(hit->triangle) + " t=" + std::to_string(hit->t);
+}
+
+// The same hit or miss: object, triangle, and t and normal bit for bit.
+bool same_hit(const std::optional<Hit>& x, const std::optional<Hit>& y) {
+  if (x.has_value() != y.has_value()) return false;
+  if (!x) return true;
+  bool same = x->object == y->object && x->triangle == y->triangle && bits(x->t) == bits(y->t);
+  for (int axis = 0; axis < 3; ++axis) same = same && bits(x->normal[axis]) == bits(y->normal[axis]);
+  return same;
+}
+
 // Compares the fast path, one ray at a time and in bundles of four consecutive
 // rays (normals from the scene), and through first_hits_bvh in runs of 16, 4 and 1,
 // with the exact path on every ray; returns the number of rays that hit
@@ -79,17 +94,6 @@ int expect_same_hits(const Scene& scene, const SceneBvh& bvh, const std::vector<
     first_hits_bvh(scene, bvh, make_bvh_origin(bvh, rays[first].origin), std::span(rays).subspan(first, size),
                    min_t, std::span(completed).subspan(first, size));
   }
-  auto describe = [](const std::optional<Hit>& hit) {
-    if (!hit) return std::string("miss");
-    return std::to_string(hit->object) + "/" + std::to_string(hit->triangle) + " t=" + std::to_string(hit->t);
-  };
-  auto same_hit = [](const std::optional<Hit>& x, const std::optional<Hit>& y) {
-    if (x.has_value() != y.has_value()) return false;
-    if (!x) return true;
-    bool same = x->object == y->object && x->triangle == y->triangle && bits(x->t) == bits(y->t);
-    for (int axis = 0; axis < 3; ++axis) same = same && bits(x->normal[axis]) == bits(y->normal[axis]);
-    return same;
-  };
   int hits = 0, failures = 0;
   for (std::size_t k = 0; k < rays.size() && failures < 5; ++k) {
     if (!same_hit(expected[k], bundled[k])) {
@@ -423,17 +427,14 @@ TEST(Bvh, BundlesThatMissTheTreeGetOnlyThePlanes) {
     bool tree_hit = false;
     for (int r = 0; r < 16 && failures < 5; ++r) {
       const std::optional<Hit> expected = first_hit(scene, rays[r], min_t);
-      const bool same = expected.has_value() == hits[r].has_value() &&
-                        (!expected || (expected->object == hits[r]->object && expected->triangle == hits[r]->triangle &&
-                                       bits(expected->t) == bits(hits[r]->t) && expected->normal == hits[r]->normal));
+      const bool same = same_hit(expected, hits[r]);
       const bool hits_tree = first_hit(tree_only, rays[r], min_t).has_value();
       tree_hit = tree_hit || hits_tree;
       if (!same || (cull && hits_tree)) {
         ++failures;
         ADD_FAILURE() << "bundle " << bundle << " ray " << r << " from (" << eye.transpose() << ") direction ("
                       << rays[r].direction.transpose() << ") min_t " << min_t << (cull ? " culled" : " walked")
-                      << ": exact " << (expected ? std::to_string(expected->object) : "miss") << ", fast "
-                      << (hits[r] ? std::to_string(hits[r]->object) : "miss");
+                      << ": exact " << describe(expected) << ", fast " << describe(hits[r]);
       }
     }
     culled += cull;
