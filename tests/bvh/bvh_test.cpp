@@ -44,14 +44,7 @@ std::string describe(const std::optional<Hit>& hit) {
   return std::to_string(hit->object) + "/" + std::to_string(hit->triangle) + " t=" + std::to_string(hit->t);
 }
 
-// The same hit or miss: object, triangle, and t and normal bit for bit.
-bool same_hit(const std::optional<Hit>& x, const std::optional<Hit>& y) {
-  if (x.has_value() != y.has_value()) return false;
-  if (!x) return true;
-  bool same = x->object == y->object && x->triangle == y->triangle && bits(x->t) == bits(y->t);
-  for (int axis = 0; axis < 3; ++axis) same = same && bits(x->normal[axis]) == bits(y->normal[axis]);
-  return same;
-}
+using testing::same_hit;
 
 // Compares the fast path, one ray at a time and in bundles of four consecutive
 // rays (normals from the scene), and through first_hits_bvh in runs of 16, 4 and 1,

@@ -21,6 +21,7 @@
 #include "raycast/mesh_gen.h"
 #include "raycast/render.h"
 #include "raycast/triangle.h"
+#include "support/test_support.h"
 
 namespace raycast {
 namespace {
@@ -124,14 +125,7 @@ Mesh soup_in_order(const Mesh& soup, const std::array<int, 3>& order) {
   return mesh;
 }
 
-// Every hit field, bit for bit.
-bool same_hit(const std::optional<Hit>& x, const std::optional<Hit>& y) {
-  if (x.has_value() != y.has_value()) return false;
-  if (!x) return true;
-  bool same = x->object == y->object && x->triangle == y->triangle && bits(x->t) == bits(y->t);
-  for (int axis = 0; axis < 3; ++axis) same = same && bits(x->normal[axis]) == bits(y->normal[axis]);
-  return same;
-}
+using testing::same_hit;
 
 std::string describe(const std::optional<Hit>& hit) {
   if (!hit) return "miss";

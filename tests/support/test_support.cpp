@@ -6,6 +6,8 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <bit>
+#include <cstdint>
 #include <cstdlib>
 #include <fstream>
 #include <random>
@@ -17,6 +19,15 @@
 extern char** environ;
 
 namespace raycast::testing {
+
+bool same_hit(const std::optional<Hit>& x, const std::optional<Hit>& y) {
+  const auto bits = [](double v) { return std::bit_cast<std::uint64_t>(v); };
+  if (x.has_value() != y.has_value()) return false;
+  if (!x) return true;
+  bool same = x->object == y->object && x->triangle == y->triangle && bits(x->t) == bits(y->t);
+  for (int axis = 0; axis < 3; ++axis) same = same && bits(x->normal[axis]) == bits(y->normal[axis]);
+  return same;
+}
 
 namespace fs = std::filesystem;
 

@@ -6,9 +6,13 @@
 #include <string>
 #include <vector>
 
+#include "raycast/hit.h"
 #include "raycast/render.h"
 
 namespace raycast::testing {
+
+// The same hit or miss: object and triangle, and t and every normal component bit for bit.
+bool same_hit(const std::optional<Hit>& x, const std::optional<Hit>& y);
 
 // ../shared/seed-scenes beside the project (or under $RAYCAST_SHARED_DIR), or nothing when absent.
 std::optional<std::filesystem::path> seed_scenes_folder();
