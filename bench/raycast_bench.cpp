@@ -39,13 +39,13 @@ long long differing_pixels(const raycast::Image& a, const raycast::Image& b) {
 }
 
 // raycast's single-ray walks over every ray, in parallel, into arrays: the batch form
-// of intersect_scene_bvh, which interleaves the walks of eight rays at a time (each
-// ray still walks alone, with its own box and leaf tests).
+// of intersect_scene_bvh, which keeps twelve walks interleaved, a finished one's place
+// taken by the next ray (each ray still walks alone, with its own box and leaf tests).
 void intersect_raycast(const raycast::SceneBvh& bvh, const RaySet& set, std::vector<int>& objects,
                        std::vector<double>& t) {
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, set.rays.size(), raycast::batch_grain),
                     [&](const tbb::blocked_range<std::size_t>& range) {
-                      constexpr std::size_t chunk = 64;
+                      constexpr std::size_t chunk = 128;  // as cast_rays hands them over
                       const std::vector<double> min_t(chunk, 0.0);
                       std::vector<std::optional<raycast::PreliminaryHit>> hits(chunk);
                       for (std::size_t first = range.begin(); first < range.end(); first += chunk) {
@@ -350,7 +350,7 @@ int main(int argc, char** argv) {
   // Arbitrary rays.
   if (embree && ray_count > 0) {
     std::printf("\n%zu arbitrary rays per scene (origins uniform in the box of the scene's objects, directions uniform "
-                "on the sphere, seed 317, t >= 0): raycast's intersect_scene_bvh (batch form: walks of 8 rays interleaved) against Embree, incoherent context; "
+                "on the sphere, seed 317, t >= 0): raycast's intersect_scene_bvh (batch form: twelve walks interleaved on trees above 2 MiB) against Embree, incoherent context; "
                 "ratio = raycast Mrays/s / Embree's best; off = rays whose first object differs from raycast's\n\n",
                 ray_count);
     std::printf("| scene | raycast Mrays/s | Embree rtcIntersect1 Mrays/s | Embree rtcIntersect16 Mrays/s | ratio | "

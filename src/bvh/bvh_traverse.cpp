@@ -285,7 +285,9 @@ void walk_batch_avx2(const SceneBvh& bvh, std::span<const Ray> rays, std::span<c
   // ray walks alone.
   constexpr std::size_t interleave_above_bytes = std::size_t{2} << 20;
   const bool interleave = bvh.nodes.size() * sizeof(BvhNode) + bvh.packets.size() * sizeof(BvhPacket) > interleave_above_bytes;
-  constexpr int group = detail::interleaved_rays;
+  // Rays are set up and walked a chunk at a time; an interleaved walk keeps its
+  // interleaved_rays walks in flight until the chunk's last few rays.
+  constexpr int group = 128;
   static_assert(group % 4 == 0);
   for (std::size_t first = 0; first < rays.size(); first += group) {
     const std::size_t last = std::min(rays.size(), first + group);

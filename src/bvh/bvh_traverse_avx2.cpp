@@ -159,8 +159,10 @@ void traverse_avx2(const SceneBvh& bvh, const Ray& ray, const TriangleRay& trian
 void traverse_interleaved_avx2(const SceneBvh& bvh, int count, const Ray* rays, const TriangleRay* triangle_rays,
                                const double* min_t, Search* searches, const BoxRay* box_rays) {
   // Each ray's walk is traverse_with's, cut where it moves to an inner node: the node is
-  // asked for (prefetched) and the next ray takes its turn, so that the waits of several
+  // asked for (prefetched) and the next walk takes its turn, so that the waits of several
   // rays for memory overlap. Each ray visits the same nodes in the same order as alone.
+  // Up to interleaved_rays walks are in flight; a finished walk's slot takes the next
+  // ray at once, so that the overlap does not thin out as the walks of a group end.
   const std::size_t capacity = static_cast<std::size_t>(bvh.max_depth) * (bvh_width - 1) + 1;
   thread_local std::vector<StackEntry> stack_storage;
   if (stack_storage.size() < capacity * interleaved_rays) stack_storage.resize(capacity * interleaved_rays);
@@ -168,21 +170,20 @@ void traverse_interleaved_avx2(const SceneBvh& bvh, int count, const Ray* rays, 
     StackEntry* stack;
     int size;
     std::int32_t node;  // the inner node to open next
+    int ray;
   };
   Walk walks[interleaved_rays];
-  int live[interleaved_rays];
   int live_count = 0;
+  int next_ray = 0;
   const BvhNode* nodes = bvh.nodes.data();
   const BvhPacket* packets = bvh.packets.data();
-  for (int r = 0; r < count; ++r) {
-    walks[r] = {stack_storage.data() + capacity * static_cast<std::size_t>(r), 0, 0};
-    live[live_count++] = r;
-  }
+  for (; live_count < std::min(count, interleaved_rays); ++live_count, ++next_ray)
+    walks[live_count] = {stack_storage.data() + capacity * static_cast<std::size_t>(live_count), 0, 0, next_ray};
   prefetch_child(nodes, packets, 0, 0);
   while (live_count > 0) {
     for (int k = 0; k < live_count;) {
-      const int r = live[k];
-      Walk& w = walks[r];
+      Walk& w = walks[k];
+      const int r = w.ray;
       Search& search = searches[r];
       const Avx2LeafTest leaf_test(rays[r], triangle_rays[r], min_t[r], search);
       // Open the node: push the live children sorted by entry, nearest on top.
@@ -205,8 +206,11 @@ void traverse_interleaved_avx2(const SceneBvh& bvh, int count, const Ray* rays, 
       }
       if (moved) {
         ++k;
+      } else if (next_ray < count) {
+        w = {w.stack, 0, 0, next_ray++};  // finished: its slot takes the next ray (the root is cached)
+        ++k;
       } else {
-        live[k] = live[--live_count];  // finished: its place goes to the last live ray
+        std::swap(w, walks[--live_count]);  // finished, none left: its place goes to the last walk
       }
     }
   }

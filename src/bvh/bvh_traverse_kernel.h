@@ -302,11 +302,11 @@ void test_shared_corner_leaf_avx512(const BvhPacket* first, std::uint32_t count,
 void traverse_avx2(const SceneBvh& bvh, const Ray& ray, const TriangleRay& triangle_ray, double min_t,
                    Search& search, const BoxRay& box_ray);
 
-// The most rays traverse_interleaved_avx2 walks at once.
-inline constexpr int interleaved_rays = 8;
+// The most walks traverse_interleaved_avx2 has in flight at once.
+inline constexpr int interleaved_rays = 12;
 
-// traverse_avx2 for count <= interleaved_rays rays (any origins and directions, each
-// prepared by prepare_ray and needing its walk), with their walks interleaved: the
+// traverse_avx2 for count rays (any origins and directions, each prepared by
+// prepare_ray and needing its walk), up to interleaved_rays walks interleaved: the
 // same answers, faster when the tree is too big for the caches, since while one ray
 // waits for a node another works (AVX2 only).
 void traverse_interleaved_avx2(const SceneBvh& bvh, int count, const Ray* rays, const TriangleRay* triangle_rays,

@@ -62,12 +62,14 @@ void store(const Scene& scene, const SceneBvh& bvh, const RayBatch& batch, std::
   for (int axis = 0; axis < 3; ++axis) out.normal[3 * k + axis] = hit->normal[axis];
 }
 
-// Up to sixteen rays of the batch, by index, each as first_hit finds it: through the
-// BVH, rays that share an origin and a t_min go as one bundle (neighbouring pixels are
-// the best bundles), others one ray at a time.
+// A group of rays of the batch, by index, each as first_hit finds it: through the
+// BVH, rays that share an origin and a t_min go in bundles of sixteen (neighbouring
+// pixels are the best bundles), others through the batch form, whose interleaved walks
+// stay in flight longer over a group of more rays.
 class GroupTracer {
  public:
-  static constexpr std::size_t group_size = 16;
+  static constexpr std::size_t bundle_size = 16;
+  static constexpr std::size_t group_size = 128;
 
   GroupTracer(const Scene& scene, const SceneBvh& bvh, const RayBatch& batch,
               const std::optional<BvhOrigin>& shared_origin, Accelerator accelerator, const HitArrays& out)
@@ -238,7 +240,7 @@ void cast_rays(const Scene& scene, const SceneBvh& bvh, const RayBatch& batch, c
     const std::size_t height = batch.count / width, bands = (height + 3) / 4;
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, bands), [&](const tbb::blocked_range<std::size_t>& range) {
       GroupTracer tracer(scene, bvh, batch, shared_origin, accelerator, out);
-      std::size_t indices[GroupTracer::group_size];
+      std::size_t indices[GroupTracer::bundle_size];
       for (std::size_t band = range.begin(); band != range.end(); ++band) {
         const std::size_t first_row = 4 * band, rows = std::min<std::size_t>(4, height - first_row);
         if (!checker.check(first_row * width, rows * width)) continue;
@@ -257,9 +259,10 @@ void cast_rays(const Scene& scene, const SceneBvh& bvh, const RayBatch& batch, c
       if (!checker.check(range.begin(), range.size())) return;
       GroupTracer tracer(scene, bvh, batch, shared_origin, accelerator, out);
       std::size_t indices[GroupTracer::group_size];
-      for (std::size_t first = range.begin(); first < range.end(); first += GroupTracer::group_size) {
+      const std::size_t step = shared_origin && batch.t_min_stride == 0 ? GroupTracer::bundle_size : GroupTracer::group_size;
+      for (std::size_t first = range.begin(); first < range.end(); first += step) {
         if (cancelled(cancel)) return;
-        const std::size_t n = std::min(GroupTracer::group_size, range.end() - first);
+        const std::size_t n = std::min(step, range.end() - first);
         for (std::size_t r = 0; r < n; ++r) indices[r] = first + r;
         tracer.trace(indices, n);
       }
