@@ -158,9 +158,11 @@ void traverse_avx2(const SceneBvh& bvh, const Ray& ray, const TriangleRay& trian
 
 void traverse_interleaved_avx2(const SceneBvh& bvh, int count, const Ray* rays, const TriangleRay* triangle_rays,
                                const double* min_t, Search* searches, const BoxRay* box_rays) {
-  // Each ray's walk is traverse_with's, cut where it moves to an inner node: the node is
-  // asked for (prefetched) and the next walk takes its turn, so that the waits of several
-  // rays for memory overlap. Each ray visits the same nodes in the same order as alone.
+  // Each ray's walk is traverse_with's, cut where it moves to a node or a leaf: that was
+  // asked for (prefetched) when it was pushed, and the next walk takes its turn, so that
+  // the waits of several rays for memory overlap. A leaf too: most leaf tests waited on
+  // their packets' first load. Each ray opens the same nodes and leaves in the same
+  // order as alone.
   // Up to interleaved_rays walks are in flight; a finished walk's slot takes the next
   // ray at once, so that the overlap does not thin out as the walks of a group end.
   const std::size_t capacity = static_cast<std::size_t>(bvh.max_depth) * (bvh_width - 1) + 1;
@@ -169,7 +171,8 @@ void traverse_interleaved_avx2(const SceneBvh& bvh, int count, const Ray* rays, 
   struct Walk {
     StackEntry* stack;
     int size;
-    std::int32_t node;  // the inner node to open next
+    std::int32_t node;    // the node or leaf to open next
+    std::uint32_t leaf;  // > 0: node is a leaf of this many packets
     int ray;
   };
   Walk walks[interleaved_rays];
@@ -178,7 +181,7 @@ void traverse_interleaved_avx2(const SceneBvh& bvh, int count, const Ray* rays, 
   const BvhNode* nodes = bvh.nodes.data();
   const BvhPacket* packets = bvh.packets.data();
   for (; live_count < std::min(count, interleaved_rays); ++live_count, ++next_ray)
-    walks[live_count] = {stack_storage.data() + capacity * static_cast<std::size_t>(live_count), 0, 0, next_ray};
+    walks[live_count] = {stack_storage.data() + capacity * static_cast<std::size_t>(live_count), 0, 0, 0, next_ray};
   prefetch_child(nodes, packets, 0, 0);
   while (live_count > 0) {
     for (int k = 0; k < live_count;) {
@@ -186,28 +189,29 @@ void traverse_interleaved_avx2(const SceneBvh& bvh, int count, const Ray* rays, 
       const int r = w.ray;
       Search& search = searches[r];
       const Avx2LeafTest leaf_test(rays[r], triangle_rays[r], min_t[r], search);
-      // Open the node: push the live children sorted by entry, nearest on top.
-      alignas(32) float entries[bvh_width];
-      const BvhNode& current = nodes[w.node];
-      const unsigned mask = Avx2BoxTest(box_rays[r])(current, search.best_threshold, entries);
-      push_live_children(current, mask, entries, w.stack, w.size, nodes, packets);
-      // Take the nearest waiting child still alive; leaves are tested at once.
+      if (w.leaf != 0) {
+        leaf_test(packets + w.node, w.leaf);
+      } else {
+        // Open the node: push the live children sorted by entry, nearest on top.
+        alignas(32) float entries[bvh_width];
+        const BvhNode& current = nodes[w.node];
+        const unsigned mask = Avx2BoxTest(box_rays[r])(current, search.best_threshold, entries);
+        push_live_children(current, mask, entries, w.stack, w.size, nodes, packets);
+      }
+      // Take the nearest waiting child still alive.
       bool moved = false;
       while (w.size > 0) {
         const StackEntry next = w.stack[--w.size];
         if (next.entry > search.best_threshold * alive_factor) continue;
-        if (next.count != 0) {
-          leaf_test(packets + next.child, next.count);
-          continue;
-        }
         w.node = next.child;
+        w.leaf = next.count;
         moved = true;
         break;
       }
       if (moved) {
         ++k;
       } else if (next_ray < count) {
-        w = {w.stack, 0, 0, next_ray++};  // finished: its slot takes the next ray (the root is cached)
+        w = {w.stack, 0, 0, 0, next_ray++};  // finished: its slot takes the next ray (the root is cached)
         ++k;
       } else {
         std::swap(w, walks[--live_count]);  // finished, none left: its place goes to the last walk
