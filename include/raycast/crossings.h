@@ -8,6 +8,7 @@
 
 #include <cstdint>
 #include <optional>
+#include <span>
 #include <vector>
 
 #include <Eigen/Core>
@@ -71,6 +72,12 @@ std::int32_t count_crossings(const SceneBvh& bvh, const Ray& ray, double t_min, 
 
 // count_crossings of one object only, through the BVH (what contains counts).
 std::int32_t count_object_crossings(const SceneBvh& bvh, const Ray& ray, double t_min, double t_max, int object);
+
+// count_crossings (only_object < 0) or count_object_crossings (of only_object) for
+// many rays, into counts[k] for rays[k] within [t_min[k], t_max[k]]: the same numbers,
+// faster on trees too big for the caches (the rays' walks interleaved).
+void count_crossings(const SceneBvh& bvh, std::span<const Ray> rays, std::span<const double> t_min,
+                     std::span<const double> t_max, int only_object, std::int32_t* counts);
 
 // list_crossings through the BVH: appends the same crossings to out, in the same order.
 void list_crossings(const SceneBvh& bvh, const Ray& ray, double t_min, double t_max, std::vector<Crossing>& out);

@@ -14,6 +14,8 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <utility>
+#include <vector>
 
 #include "bvh/bvh_leaf.h"
 #include "bvh/bvh_traverse_kernel.h"
@@ -93,6 +95,93 @@ inline bool walk_all(const SceneBvh& bvh, const Ray& ray, double t_min, double t
     }
     if (size == 0) return false;
     node = stack[--size];
+  }
+}
+
+// The most walks walk_all_interleaved has in flight at once.
+inline constexpr int interleaved_all_hit_walks = 12;
+
+// walk_all for count rays at once, without the early stop: visit(r, first, count)
+// gets the packets of every leaf ray r may meet within [t_min[r], t_max[r]], the
+// same leaves as walk_all gives it (in another order). Up to
+// interleaved_all_hit_walks walks are in flight; each hands its turn on when it moves
+// to a node or a leaf (both asked for, prefetched, when found), so that the waits of
+// several rays for memory overlap, and a finished walk's slot takes the next ray.
+// For trees too big for the caches, where walks wait on memory.
+template <typename Visit>
+inline void walk_all_interleaved(const SceneBvh& bvh, int count, const Ray* rays, const double* t_min,
+                                 const double* t_max, const Visit& visit) {
+  if (bvh.nodes.empty()) return;
+  struct Entry {
+    std::int32_t child;
+    std::uint32_t count;  // > 0: a leaf of this many packets (sphere flag cleared)
+  };
+  struct Walk {
+    Entry* stack;
+    int size;
+    Entry next;  // the node or leaf to open at the walk's next turn
+    int ray;
+    BoxRay box_ray;
+    float max_threshold;
+  };
+  const std::size_t capacity = static_cast<std::size_t>(bvh.max_depth) * bvh_width + 1;
+  thread_local std::vector<Entry> stack_storage;
+  if (stack_storage.size() < capacity * interleaved_all_hit_walks)
+    stack_storage.resize(capacity * interleaved_all_hit_walks);
+  const BvhNode* nodes = bvh.nodes.data();
+  const BvhPacket* packets = bvh.packets.data();
+  // Starts ray r's walk in w; false when the ray needs no walk (an empty range) or
+  // gets every packet at once (the float walk cannot vouch for it), as in walk_all.
+  const auto start = [&](Walk& w, int r) {
+    if (!(t_min[r] <= t_max[r])) return false;
+    int exponent = 0;
+    if (!walk_is_sound(bvh, rays[r], t_min[r], exponent)) {
+      visit(r, packets, static_cast<std::uint32_t>(bvh.packets.size()));
+      return false;
+    }
+    float below[3], above[3];
+    make_origin_brackets(rays[r].origin, below, above);
+    make_box_ray(rays[r], below, above, t_min[r], exponent, w.box_ray);
+    w.max_threshold = round_up_to_float(t_max[r] * (power_of_two(exponent) * (1 + 2 * traversal_slack)));
+    w.size = 0;
+    w.next = {0, 0};
+    w.ray = r;
+    return true;
+  };
+  Walk walks[interleaved_all_hit_walks];
+  int live_count = 0, next_ray = 0;
+  const auto fill = [&](int slot) {
+    while (next_ray < count)
+      if (start(walks[slot], next_ray++)) return true;
+    return false;
+  };
+  for (int slot = 0; slot < interleaved_all_hit_walks; ++slot) {
+    walks[live_count].stack = stack_storage.data() + capacity * static_cast<std::size_t>(live_count);
+    if (!fill(live_count)) break;
+    ++live_count;
+  }
+  while (live_count > 0) {
+    for (int k = 0; k < live_count;) {
+      Walk& w = walks[k];
+      if (w.next.count != 0) {
+        visit(w.ray, packets + w.next.child, w.next.count);
+      } else {
+        const BvhNode& current = nodes[w.next.child];
+        for (unsigned live = live_children(current, w.box_ray, w.max_threshold); live != 0; live &= live - 1) {
+          const int slot = __builtin_ctz(live);
+          prefetch_child(nodes, packets, current.child[slot], current.count[slot]);
+          w.stack[w.size++] = {current.child[slot], current.count[slot] & ~leaf_has_spheres};
+        }
+      }
+      if (w.size > 0) {
+        w.next = w.stack[--w.size];
+        ++k;
+      } else if (fill(k)) {
+        ++k;  // finished: its slot took the next ray (the root is cached)
+      } else {
+        std::swap(w, walks[--live_count]);  // finished, none left: its place goes to the last walk
+      }
+    }
   }
 }
 

@@ -49,6 +49,26 @@ void for_each_chunk(std::size_t count, const CancelFlag* cancel, const Body& bod
       tbb::simple_partitioner());
 }
 
+// A group of rays with their ranges, counted together by the batch count_crossings
+// (which interleaves their walks on big trees).
+struct RayGroup {
+  static constexpr std::size_t size = 256;
+  Ray rays[size];
+  double t_min[size], t_max[size];
+  std::int32_t counts[size];
+
+  void set(std::size_t r, const Ray& ray, double low, double high) {
+    rays[r] = ray;
+    t_min[r] = low;
+    t_max[r] = high;
+  }
+  // Counts the first n rays' crossings (of only_object, or of all objects when negative).
+  void count(const SceneBvh& bvh, std::size_t n, int only_object) {
+    count_crossings(bvh, std::span<const Ray>(rays, n), std::span<const double>(t_min, n),
+                    std::span<const double>(t_max, n), only_object, counts);
+  }
+};
+
 const char* kind_of(const Object& object) {
   if (std::holds_alternative<Sphere>(object)) return "a sphere";
   if (std::holds_alternative<Plane>(object)) return "a plane";
@@ -80,7 +100,13 @@ void occluded(const SceneBvh& bvh, const RayBatch& rays, std::uint8_t* out, cons
 
 void count_intersections(const SceneBvh& bvh, const RayBatch& rays, std::int32_t* out, const CancelFlag* cancel) {
   for_each_chunk(rays.count, cancel, [&](std::size_t first, std::size_t last) {
-    for (std::size_t k = first; k < last; ++k) out[k] = count_crossings(bvh, rays.ray(k), rays.min_t(k), rays.max_t(k));
+    RayGroup group;
+    for (std::size_t g = first; g < last; g += RayGroup::size) {
+      const std::size_t n = std::min(RayGroup::size, last - g);
+      for (std::size_t r = 0; r < n; ++r) group.set(r, rays.ray(g + r), rays.min_t(g + r), rays.max_t(g + r));
+      group.count(bvh, n, -1);
+      std::copy_n(group.counts, n, out + g);
+    }
   });
 }
 
@@ -202,7 +228,17 @@ void contains_in_checked_mesh(const SceneBvh& bvh, const double* points, std::si
     const std::size_t size = std::min(block, count - start);
     morton_order(points + 3 * start, size, order, ordered_points);
     for_each_chunk(size, cancel, [&](std::size_t first, std::size_t last) {
-      for (std::size_t k = first; k < last; ++k) out[start + order[k]] = inside(ordered_points.data() + 3 * k);
+      // A group of rays at a time through the batch count, which interleaves their walks.
+      RayGroup group;
+      for (std::size_t g = first; g < last; g += RayGroup::size) {
+        const std::size_t n = std::min(RayGroup::size, last - g);
+        for (std::size_t r = 0; r < n; ++r) {
+          const double* point = ordered_points.data() + 3 * (g + r);
+          group.set(r, Ray{{point[0], point[1], point[2]}, direction}, t_min, infinity);
+        }
+        group.count(bvh, n, object);
+        for (std::size_t r = 0; r < n; ++r) out[start + order[g + r]] = static_cast<std::uint8_t>(group.counts[r] % 2);
+      }
     });
   }
 }
