@@ -6,6 +6,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <span>
 #include <vector>
 
 #include "raycast/bvh.h"
@@ -20,6 +21,11 @@ namespace raycast {
 // inclusive tests: exactly whether first_hit(scene, ray, t_min) exists and has
 // t <= t_max (bvh built from scene). Stops at the first hit it finds.
 bool occluded(const SceneBvh& bvh, const Ray& ray, double t_min, double t_max);
+
+// occluded for rays[k] within [t_min[k], t_max[k]] into out[k] (1 or 0): the same
+// answers, faster on trees too big for the caches (the rays' walks interleaved).
+void occluded(const SceneBvh& bvh, std::span<const Ray> rays, std::span<const double> t_min,
+              std::span<const double> t_max, std::uint8_t* out);
 
 // occluded for every ray of the batch: out[k] = 1 or 0. Throws Cancelled when
 // cancel is set (checked between chunks of batch_grain rays).

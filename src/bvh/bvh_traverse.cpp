@@ -280,11 +280,8 @@ void nearest_planes_batch_avx2(const SceneBvh& bvh, std::span<const Ray> rays, s
 // four at a time side by side where they allow it, then walked, interleaved on big trees.
 void walk_batch_avx2(const SceneBvh& bvh, std::span<const Ray> rays, std::span<const double> min_t,
                      std::span<std::optional<PreliminaryHit>> hits, BvhTriangleRef* refs) {
-  // Interleaving pays where walks wait for memory: trees bigger than a core's L2
-  // cache (2 MiB on the machine measured). Below that it only adds work, so each
-  // ray walks alone.
-  constexpr std::size_t interleave_above_bytes = std::size_t{2} << 20;
-  const bool interleave = bvh.nodes.size() * sizeof(BvhNode) + bvh.packets.size() * sizeof(BvhPacket) > interleave_above_bytes;
+  // Interleaving pays where walks wait for memory; below that each ray walks alone.
+  const bool interleave = detail::walks_wait_for_memory(bvh);
   // Rays are set up and walked a chunk at a time; an interleaved walk keeps its
   // interleaved_rays walks in flight until the chunk's last few rays.
   constexpr int group = 128;

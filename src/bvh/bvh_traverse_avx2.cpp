@@ -91,9 +91,10 @@ struct Avx2LeafTest {
             _mm256_sub_pd(_mm256_load_pd(p.c[r.kz]), origin_z)};
   }
 
-  // The rest of the watertight test on one packet, from its relative corners, and the offers
-  // (only for a ray that is not parallel).
-  void test_relative(const BvhPacket& p, const RelativePacket& q, bool spheres) const {
+  // The rest of the watertight test on one packet, from its relative corners: each
+  // lane's t, and the lanes whose triangle the ray hits at t >= min_t (a sphere lane's
+  // bit means nothing; unused lanes, three equal corners, are never hit).
+  unsigned hit_lanes(const RelativePacket& q, __m256d& t) const {
     const __m256d zero = _mm256_setzero_pd();
     const __m256d shear_x = _mm256_broadcast_sd(&r.shear_x), shear_y = _mm256_broadcast_sd(&r.shear_y),
                   shear_z = _mm256_broadcast_sd(&r.shear_z), min_t_vector = _mm256_set1_pd(min_t);
@@ -118,16 +119,20 @@ struct Avx2LeafTest {
     const __m256d rejected = _mm256_or_pd(outside, _mm256_cmp_pd(determinant, zero, _CMP_EQ_OQ));
     // Most packets miss in every lane: decide that before the slow division,
     // which only matters for lanes still in the running.
-    unsigned mask = 0;
-    __m256d t = zero;
-    if (_mm256_movemask_pd(rejected) != 0xf) {
-      const __m256d t_scaled = _mm256_add_pd(
-          _mm256_add_pd(_mm256_mul_pd(u, _mm256_mul_pd(shear_z, a_kz)), _mm256_mul_pd(v, _mm256_mul_pd(shear_z, b_kz))),
-          _mm256_mul_pd(w, _mm256_mul_pd(shear_z, c_kz)));
-      t = _mm256_div_pd(t_scaled, determinant);
-      const __m256d accepted = _mm256_andnot_pd(rejected, _mm256_cmp_pd(t, min_t_vector, _CMP_GE_OQ));
-      mask = static_cast<unsigned>(_mm256_movemask_pd(accepted));
-    }
+    t = zero;
+    if (_mm256_movemask_pd(rejected) == 0xf) return 0;
+    const __m256d t_scaled = _mm256_add_pd(
+        _mm256_add_pd(_mm256_mul_pd(u, _mm256_mul_pd(shear_z, a_kz)), _mm256_mul_pd(v, _mm256_mul_pd(shear_z, b_kz))),
+        _mm256_mul_pd(w, _mm256_mul_pd(shear_z, c_kz)));
+    t = _mm256_div_pd(t_scaled, determinant);
+    const __m256d accepted = _mm256_andnot_pd(rejected, _mm256_cmp_pd(t, min_t_vector, _CMP_GE_OQ));
+    return static_cast<unsigned>(_mm256_movemask_pd(accepted));
+  }
+
+  // hit_lanes on one packet, then the offers (only for a ray that is not parallel).
+  void test_relative(const BvhPacket& p, const RelativePacket& q, bool spheres) const {
+    __m256d t;
+    unsigned mask = hit_lanes(q, t);
     if (spheres) {
       // Sphere lanes: their triangle result means nothing; ask intersect_sphere.
       for (int lane = 0; lane < bvh_packet_width; ++lane) {
@@ -150,6 +155,18 @@ struct Avx2LeafTest {
 };
 
 }  // namespace
+
+unsigned packet_hits_within_avx2(const BvhPacket& packet, const Ray& ray, const TriangleRay& triangle_ray, double min_t,
+                                 double max_t) {
+  if (triangle_ray.parallel) return 0;
+  Search unused;
+  const Avx2LeafTest test(ray, triangle_ray, min_t, unused);
+  __m256d t;
+  const unsigned mask = test.hit_lanes(test.relative_packet(packet), t);
+  if (mask == 0) return 0;
+  const __m256d within = _mm256_cmp_pd(t, _mm256_set1_pd(max_t), _CMP_LE_OQ);
+  return mask & static_cast<unsigned>(_mm256_movemask_pd(within));
+}
 
 void traverse_avx2(const SceneBvh& bvh, const Ray& ray, const TriangleRay& triangle_ray, double min_t,
                    Search& search, const BoxRay& box_ray) {

@@ -302,6 +302,17 @@ void test_shared_corner_leaf_avx512(const BvhPacket* first, std::uint32_t count,
 void traverse_avx2(const SceneBvh& bvh, const Ray& ray, const TriangleRay& triangle_ray, double min_t,
                    Search& search, const BoxRay& box_ray);
 
+// The lanes of packet (bit k: lane k) whose triangle the exact test hits at t in
+// [min_t, max_t] (the leaf tests' t bits; sphere lanes' bits mean nothing, unused lanes
+// are never hit), four lanes side by side (AVX2 only).
+unsigned packet_hits_within_avx2(const BvhPacket& packet, const Ray& ray, const TriangleRay& triangle_ray, double min_t,
+                                 double max_t);
+
+// Whether the tree is bigger than a core's L2 cache (2 MiB on the machine measured),
+// where walks wait for memory and interleaving several rays' walks pays; below it
+// interleaving only adds work.
+inline bool walks_wait_for_memory(const SceneBvh& bvh) { return bvh_memory_bytes(bvh) > (std::size_t{2} << 20); }
+
 // The most walks traverse_interleaved_avx2 has in flight at once.
 inline constexpr int interleaved_rays = 12;
 

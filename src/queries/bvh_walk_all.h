@@ -101,9 +101,9 @@ inline bool walk_all(const SceneBvh& bvh, const Ray& ray, double t_min, double t
 // The most walks walk_all_interleaved has in flight at once.
 inline constexpr int interleaved_all_hit_walks = 12;
 
-// walk_all for count rays at once, without the early stop: visit(r, first, count)
-// gets the packets of every leaf ray r may meet within [t_min[r], t_max[r]], the
-// same leaves as walk_all gives it (in another order). Up to
+// walk_all for count rays at once: visit(r, first, count) gets the packets of every
+// leaf ray r may meet within [t_min[r], t_max[r]], the same leaves as walk_all gives
+// it (in another order), until it returns true for that ray. Up to
 // interleaved_all_hit_walks walks are in flight; each hands its turn on when it moves
 // to a node or a leaf (both asked for, prefetched, when found), so that the waits of
 // several rays for memory overlap, and a finished walk's slot takes the next ray.
@@ -136,7 +136,7 @@ inline void walk_all_interleaved(const SceneBvh& bvh, int count, const Ray* rays
     if (!(t_min[r] <= t_max[r])) return false;
     int exponent = 0;
     if (!walk_is_sound(bvh, rays[r], t_min[r], exponent)) {
-      visit(r, packets, static_cast<std::uint32_t>(bvh.packets.size()));
+      (void)visit(r, packets, static_cast<std::uint32_t>(bvh.packets.size()));
       return false;
     }
     float below[3], above[3];
@@ -164,7 +164,7 @@ inline void walk_all_interleaved(const SceneBvh& bvh, int count, const Ray* rays
     for (int k = 0; k < live_count;) {
       Walk& w = walks[k];
       if (w.next.count != 0) {
-        visit(w.ray, packets + w.next.child, w.next.count);
+        if (visit(w.ray, packets + w.next.child, w.next.count)) w.size = 0;  // this ray is done
       } else {
         const BvhNode& current = nodes[w.next.child];
         for (unsigned live = live_children(current, w.box_ray, w.max_threshold); live != 0; live &= live - 1) {

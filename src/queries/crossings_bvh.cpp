@@ -30,15 +30,23 @@ void cross_primitive(const double a[3], const double b[3], const double c[3], st
     emit(*t, object, triangle);
 }
 
-// The lanes of a packet the ray may cross: with AVX2, a packet's four triangles are
-// first put through the float filter of the exact signs side by side, and only
-// those it cannot reject take the exact test.
-inline unsigned candidate_lanes(const BvhPacket& packet, const CrossingRay& crossing_ray) {
+// Whether packets go through the AVX2 float filter (candidate_lanes).
+bool filters_packets() {
 #ifdef RAYCAST_HAVE_SIMD_KERNELS
-  if (detail::active_traversal_kernel() != detail::TraversalKernel::generic)
-    return detail::crossing_candidates_avx2(packet, crossing_ray);
+  return detail::active_traversal_kernel() != detail::TraversalKernel::generic;
+#else
+  return false;
 #endif
-  (void)packet, (void)crossing_ray;
+}
+
+// The lanes of a packet the ray may cross: with the filter, a packet's four triangles
+// are first put through the float filter of the exact signs side by side, and only
+// those it cannot reject take the exact test.
+inline unsigned candidate_lanes(const BvhPacket& packet, const CrossingRay& crossing_ray, bool filter) {
+#ifdef RAYCAST_HAVE_SIMD_KERNELS
+  if (filter) return detail::crossing_candidates_avx2(packet, crossing_ray);
+#endif
+  (void)packet, (void)crossing_ray, (void)filter;
   return 0xfu;
 }
 
@@ -58,10 +66,10 @@ void for_each_unboxed_crossing(const SceneBvh& bvh, const Ray& ray, const Crossi
 // The crossings of count packets of a leaf, likewise.
 template <typename Emit>
 void for_each_leaf_crossing(const BvhPacket* first, std::uint32_t count, const Ray& ray, const CrossingRay& crossing_ray,
-                            double t_min, double t_max, int only_object, const Emit& emit) {
+                            double t_min, double t_max, int only_object, bool filter, const Emit& emit) {
   for (std::uint32_t k = 0; k < count; ++k) {
     const BvhPacket& packet = first[k];
-    const unsigned candidates = candidate_lanes(packet, crossing_ray);
+    const unsigned candidates = candidate_lanes(packet, crossing_ray, filter);
     for (int lane = 0; lane < bvh_packet_width; ++lane) {
       const std::int32_t object = packet.object[lane];
       if (object < 0 || (only_object >= 0 && object != only_object)) continue;  // an unused lane, or another object
@@ -81,8 +89,9 @@ void for_each_bvh_crossing(const SceneBvh& bvh, const Ray& ray, double t_min, do
                            const Emit& emit) {
   const CrossingRay crossing_ray = make_crossing_ray(ray);
   for_each_unboxed_crossing(bvh, ray, crossing_ray, t_min, t_max, only_object, emit);
+  const bool filter = filters_packets();
   detail::walk_all(bvh, ray, t_min, t_max, [&](const BvhPacket* first, std::uint32_t count) {
-    for_each_leaf_crossing(first, count, ray, crossing_ray, t_min, t_max, only_object, emit);
+    for_each_leaf_crossing(first, count, ray, crossing_ray, t_min, t_max, only_object, filter, emit);
     return false;
   });
 }
@@ -104,15 +113,15 @@ std::int32_t count_object_crossings(const SceneBvh& bvh, const Ray& ray, double 
 
 void count_crossings(const SceneBvh& bvh, std::span<const Ray> rays, std::span<const double> t_min,
                      std::span<const double> t_max, int only_object, std::int32_t* counts) {
-  // Trees that fit in a core's L2 cache (2 MiB on the machine measured): one walk at a
-  // time, which does not wait for memory. Bigger ones: interleaved walks, a chunk of
-  // rays at a time.
-  if (bvh_memory_bytes(bvh) <= (std::size_t{2} << 20)) {
+  // Trees that fit in a core's L2 cache: one walk at a time, which does not wait for
+  // memory. Bigger ones: interleaved walks, a chunk of rays at a time.
+  if (!detail::walks_wait_for_memory(bvh)) {
     for (std::size_t k = 0; k < rays.size(); ++k)
       counts[k] = only_object < 0 ? count_crossings(bvh, rays[k], t_min[k], t_max[k])
                                   : count_object_crossings(bvh, rays[k], t_min[k], t_max[k], only_object);
     return;
   }
+  const bool filter = filters_packets();
   constexpr std::size_t chunk = 128;
   CrossingRay crossing_rays[chunk];
   for (std::size_t first = 0; first < rays.size(); first += chunk) {
@@ -129,8 +138,9 @@ void count_crossings(const SceneBvh& bvh, std::span<const Ray> rays, std::span<c
                                 [&](double, int, int) { ++out[r]; });
     }
     detail::walk_all_interleaved(bvh, n, chunk_rays, low, high, [&](int r, const BvhPacket* leaf, std::uint32_t count) {
-      for_each_leaf_crossing(leaf, count, chunk_rays[r], crossing_rays[r], low[r], high[r], only_object,
+      for_each_leaf_crossing(leaf, count, chunk_rays[r], crossing_rays[r], low[r], high[r], only_object, filter,
                              [&](double, int, int) { ++out[r]; });
+      return false;
     });
   }
 }

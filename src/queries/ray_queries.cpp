@@ -6,9 +6,10 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <limits>
+#include <span>
 #include <utility>
 #include <vector>
-#include <limits>
 #include <stdexcept>
 #include <string>
 #include <variant>
@@ -20,6 +21,7 @@
 
 #include <Eigen/Geometry>
 
+#include "bvh/bvh_traverse_kernel.h"
 #include "raycast/bvh.h"
 #include "raycast/crossings.h"
 #include "raycast/mesh_info.h"
@@ -49,8 +51,8 @@ void for_each_chunk(std::size_t count, const CancelFlag* cancel, const Body& bod
       tbb::simple_partitioner());
 }
 
-// A group of rays with their ranges, counted together by the batch count_crossings
-// (which interleaves their walks on big trees).
+// A group of rays with their ranges, for the batch count_crossings and occluded
+// (which interleave their walks on big trees).
 struct RayGroup {
   static constexpr std::size_t size = 256;
   Ray rays[size];
@@ -93,13 +95,29 @@ void require_closed_mesh(const Scene& scene, int object) {
 }
 
 void occluded(const SceneBvh& bvh, const RayBatch& rays, std::uint8_t* out, const CancelFlag* cancel) {
+  const bool grouped = detail::walks_wait_for_memory(bvh);
   for_each_chunk(rays.count, cancel, [&](std::size_t first, std::size_t last) {
-    for (std::size_t k = first; k < last; ++k) out[k] = occluded(bvh, rays.ray(k), rays.min_t(k), rays.max_t(k));
+    if (!grouped) {  // a small tree: each ray alone, straight from the batch
+      for (std::size_t k = first; k < last; ++k) out[k] = occluded(bvh, rays.ray(k), rays.min_t(k), rays.max_t(k));
+      return;
+    }
+    RayGroup group;
+    for (std::size_t g = first; g < last; g += RayGroup::size) {
+      const std::size_t n = std::min(RayGroup::size, last - g);
+      for (std::size_t r = 0; r < n; ++r) group.set(r, rays.ray(g + r), rays.min_t(g + r), rays.max_t(g + r));
+      occluded(bvh, std::span<const Ray>(group.rays, n), std::span<const double>(group.t_min, n),
+               std::span<const double>(group.t_max, n), out + g);
+    }
   });
 }
 
 void count_intersections(const SceneBvh& bvh, const RayBatch& rays, std::int32_t* out, const CancelFlag* cancel) {
+  const bool grouped = detail::walks_wait_for_memory(bvh);
   for_each_chunk(rays.count, cancel, [&](std::size_t first, std::size_t last) {
+    if (!grouped) {  // a small tree: each ray alone, straight from the batch
+      for (std::size_t k = first; k < last; ++k) out[k] = count_crossings(bvh, rays.ray(k), rays.min_t(k), rays.max_t(k));
+      return;
+    }
     RayGroup group;
     for (std::size_t g = first; g < last; g += RayGroup::size) {
       const std::size_t n = std::min(RayGroup::size, last - g);
@@ -213,7 +231,7 @@ void contains_in_checked_mesh(const SceneBvh& bvh, const double* points, std::si
   };
   // Ordering pays where the walks wait for memory: many points and a tree bigger than a
   // core's L2 cache (as for the interleaved first-hit walks).
-  const bool big_tree = bvh_memory_bytes(bvh) > (std::size_t{2} << 20);
+  const bool big_tree = detail::walks_wait_for_memory(bvh);
   if (!big_tree || count < 4 * batch_grain) {
     for_each_chunk(count, cancel, [&](std::size_t first, std::size_t last) {
       for (std::size_t k = first; k < last; ++k) out[k] = inside(points + 3 * k);

@@ -22,6 +22,7 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
+#include "bvh/bvh_traverse_kernel.h"
 #include "support/closed_shapes.h"
 #include "raycast/bvh.h"
 #include "raycast/cast_rays.h"
@@ -88,34 +89,66 @@ RayArrays mixed_rays(const Scene& scene, int count, std::uint64_t seed) {
   return rays;
 }
 
+std::optional<PreliminaryHit> to_preliminary(const std::optional<Hit>& hit) {
+  if (!hit) return std::nullopt;
+  return PreliminaryHit{hit->t, hit->object, hit->triangle};
+}
+
 // occluded is exactly "first_hit from t_min exists and is no further than t_max",
-// also with t_max at the first hit's t (inclusive) and just before it.
+// also with t_max at the first hit's t (inclusive) and just before it: on the mixed
+// scene and on one whose tree is big enough for interleaved walks (more than 2 MiB),
+// under the generic kernel (every lane alone) and AVX2 (four lanes side by side).
 TEST(Occluded, IsFirstHitWithinRange) {
-  const Scene scene = mixed_scene();
-  const SceneBvh bvh = build_scene_bvh(scene);
-  RayArrays rays = mixed_rays(scene, 6000, 4);
-  // Copies of the first 2000 rays whose t_max is their first hit's t, and just below it.
-  for (std::size_t k = 0; k < 2000; ++k) {
-    const Ray ray{{rays.origins[3 * k], rays.origins[3 * k + 1], rays.origins[3 * k + 2]},
-                  {rays.directions[3 * k], rays.directions[3 * k + 1], rays.directions[3 * k + 2]}};
-    if (const auto hit = first_hit(scene, ray, rays.t_min[k])) {
-      rays.add(ray, rays.t_min[k], hit->t);
-      rays.add(ray, rays.t_min[k], std::nextafter(hit->t, -infinity));
+  for (const bool big : {false, true}) {
+    Scene scene = mixed_scene();
+    if (big) scene.objects.push_back(make_icosphere({0.1, -0.2, 0.1}, 0.9, 6));
+    const SceneBvh bvh = build_scene_bvh(scene);
+    ASSERT_EQ(bvh_memory_bytes(bvh) > (std::size_t{2} << 20), big);
+    RayArrays rays = mixed_rays(scene, 6000, 4);
+    // Copies of the first 2000 rays whose t_max is their first hit's t, and just below it.
+    for (std::size_t k = 0; k < 2000; ++k) {
+      const Ray ray{{rays.origins[3 * k], rays.origins[3 * k + 1], rays.origins[3 * k + 2]},
+                    {rays.directions[3 * k], rays.directions[3 * k + 1], rays.directions[3 * k + 2]}};
+      const auto hit = big ? intersect_scene_bvh(bvh, ray, rays.t_min[k]) : to_preliminary(first_hit(scene, ray, rays.t_min[k]));
+      if (hit) {
+        rays.add(ray, rays.t_min[k], hit->t);
+        rays.add(ray, rays.t_min[k], std::nextafter(hit->t, -infinity));
+      }
     }
+    rays.add({{1e30, 0, 0}, {-1, 0.1, 0.2}}, 0, infinity);  // too far for the float walk
+    rays.add({{0.1, 0.1, 2}, {0, 0, -1e-200}}, 0, infinity);  // a direction too short for it
+    rays.add({{0.1, 0.1, 2}, {0, 0, -1}}, 2, 1);               // an empty range
+    const RayBatch batch = rays.batch();
+    // The truth: first_hit's exhaustive loop (on the big scene the BVH's first hit,
+    // which the Bvh tests hold to that loop bit for bit, with a sample of the loop itself).
+    std::vector<std::uint8_t> expected(batch.count);
+    tbb::parallel_for(std::size_t{0}, batch.count, [&](std::size_t k) {
+      const Ray ray = batch.ray(k);
+      const auto hit = big ? intersect_scene_bvh(bvh, ray, batch.min_t(k)) : std::nullopt;
+      const auto exact = !big || k % 50 == 0 ? first_hit(scene, ray, batch.min_t(k)) : std::nullopt;
+      if (big && k % 50 == 0) {
+        EXPECT_EQ(hit.has_value(), exact.has_value()) << "ray " << k;
+        if (hit && exact) {
+          EXPECT_EQ(hit->t, exact->t) << "ray " << k;
+        }
+      }
+      expected[k] = big ? hit && hit->t <= batch.max_t(k) : exact && exact->t <= batch.max_t(k);
+    });
+    int hits = 0;
+    for (const std::uint8_t e : expected) hits += e;
+    EXPECT_GT(hits, 2000);
+    EXPECT_LT(hits, static_cast<int>(batch.count) - 2000);
+    for (const auto kernel : {detail::TraversalKernel::generic, detail::TraversalKernel::avx2}) {
+      if (!detail::traversal_kernel_available(kernel)) continue;
+      detail::limit_traversal_kernel(kernel);
+      std::vector<std::uint8_t> out(batch.count, 7);
+      occluded(bvh, batch, out.data());
+      int wrong = 0;
+      for (std::size_t k = 0; k < batch.count; ++k) wrong += out[k] != expected[k];
+      EXPECT_EQ(wrong, 0) << "of " << batch.count << (big ? ", big tree" : "") << ", kernel " << static_cast<int>(kernel);
+    }
+    detail::limit_traversal_kernel(detail::TraversalKernel::avx512);
   }
-  const RayBatch batch = rays.batch();
-  std::vector<std::uint8_t> out(batch.count, 7);
-  occluded(bvh, batch, out.data());
-  int wrong = 0, hits = 0;
-  for (std::size_t k = 0; k < batch.count; ++k) {
-    const auto hit = first_hit(scene, batch.ray(k), batch.min_t(k));
-    const bool expected = hit && hit->t <= batch.max_t(k);
-    hits += expected;
-    if (out[k] != (expected ? 1 : 0)) ++wrong;
-  }
-  EXPECT_EQ(wrong, 0) << "of " << batch.count;
-  EXPECT_GT(hits, 2000);
-  EXPECT_LT(hits, static_cast<int>(batch.count) - 2000);
 }
 
 // The batch count and list are the single-ray crossings, ray by ray, and agree with each other.
