@@ -376,6 +376,15 @@ void limit_traversal_kernel(TraversalKernel kernel);
 // The kernel the fast path runs now: the best the CPU offers within the limit.
 TraversalKernel active_traversal_kernel();
 
+// Whether that kernel is a SIMD one, whose AVX2 packet tests the queries' leaves use too.
+inline bool simd_kernel_active() {
+#ifdef RAYCAST_HAVE_SIMD_KERNELS
+  return active_traversal_kernel() != TraversalKernel::generic;
+#else
+  return false;
+#endif
+}
+
 // When the avx512 kernel's bundles take the AVX-512 leaf test: wherever it pays for a
 // leaf's rays, but only while most of the thread's recent bundle leaves are such
 // (adaptive, the default), or at every such leaf (always: for tests, which must reach

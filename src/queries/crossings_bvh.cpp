@@ -30,15 +30,6 @@ void cross_primitive(const double a[3], const double b[3], const double c[3], st
     emit(*t, object, triangle);
 }
 
-// Whether packets go through the AVX2 float filter (candidate_lanes).
-bool filters_packets() {
-#ifdef RAYCAST_HAVE_SIMD_KERNELS
-  return detail::active_traversal_kernel() != detail::TraversalKernel::generic;
-#else
-  return false;
-#endif
-}
-
 // The lanes of a packet the ray may cross: with the filter, a packet's four triangles
 // are first put through the float filter of the exact signs side by side, and only
 // those it cannot reject take the exact test.
@@ -89,7 +80,7 @@ void for_each_bvh_crossing(const SceneBvh& bvh, const Ray& ray, double t_min, do
                            const Emit& emit) {
   const CrossingRay crossing_ray = make_crossing_ray(ray);
   for_each_unboxed_crossing(bvh, ray, crossing_ray, t_min, t_max, only_object, emit);
-  const bool filter = filters_packets();
+  const bool filter = detail::simd_kernel_active();
   detail::walk_all(bvh, ray, t_min, t_max, [&](const BvhPacket* first, std::uint32_t count) {
     for_each_leaf_crossing(first, count, ray, crossing_ray, t_min, t_max, only_object, filter, emit);
     return false;
@@ -121,7 +112,7 @@ void count_crossings(const SceneBvh& bvh, std::span<const Ray> rays, std::span<c
                                   : count_object_crossings(bvh, rays[k], t_min[k], t_max[k], only_object);
     return;
   }
-  const bool filter = filters_packets();
+  const bool filter = detail::simd_kernel_active();
   constexpr std::size_t chunk = 128;
   CrossingRay crossing_rays[chunk];
   for (std::size_t first = 0; first < rays.size(); first += chunk) {

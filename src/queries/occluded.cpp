@@ -62,21 +62,13 @@ bool occluded_in_leaf(const BvhPacket* first, std::uint32_t count, const Ray& ra
   return false;
 }
 
-bool simd_leaves() {
-#ifdef RAYCAST_HAVE_SIMD_KERNELS
-  return detail::active_traversal_kernel() != detail::TraversalKernel::generic;
-#else
-  return false;
-#endif
-}
-
 }  // namespace
 
 bool occluded(const SceneBvh& bvh, const Ray& ray, double t_min, double t_max) {
   if (occluded_by_plane(bvh, ray, t_min, t_max)) return true;  // before the triangle set-up's divisions
   const detail::TriangleRay triangle_ray = detail::make_triangle_ray(ray);
   if (occluded_by_loose(bvh, ray, triangle_ray, t_min, t_max)) return true;
-  const bool simd = simd_leaves();
+  const bool simd = detail::simd_kernel_active();
   return detail::walk_all(bvh, ray, t_min, t_max, [&](const BvhPacket* first, std::uint32_t count) {
     return occluded_in_leaf(first, count, ray, triangle_ray, t_min, t_max, simd);
   });
@@ -89,7 +81,7 @@ void occluded(const SceneBvh& bvh, std::span<const Ray> rays, std::span<const do
     for (std::size_t k = 0; k < rays.size(); ++k) out[k] = occluded(bvh, rays[k], t_min[k], t_max[k]);
     return;
   }
-  const bool simd = simd_leaves();
+  const bool simd = detail::simd_kernel_active();
   constexpr std::size_t chunk = 128;
   detail::TriangleRay triangle_rays[chunk];
   double walk_max_t[chunk];

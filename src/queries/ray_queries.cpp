@@ -57,17 +57,21 @@ struct RayGroup {
   static constexpr std::size_t size = 256;
   Ray rays[size];
   double t_min[size], t_max[size];
-  std::int32_t counts[size];
 
   void set(std::size_t r, const Ray& ray, double low, double high) {
     rays[r] = ray;
     t_min[r] = low;
     t_max[r] = high;
   }
-  // Counts the first n rays' crossings (of only_object, or of all objects when negative).
-  void count(const SceneBvh& bvh, std::size_t n, int only_object) {
+  // The first n rays' crossings (of only_object, or of all objects when negative) into counts.
+  void count(const SceneBvh& bvh, std::size_t n, int only_object, std::int32_t* counts) const {
     count_crossings(bvh, std::span<const Ray>(rays, n), std::span<const double>(t_min, n),
                     std::span<const double>(t_max, n), only_object, counts);
+  }
+  // Whether each of the first n rays hits anything in its range, into hits.
+  void occluded(const SceneBvh& bvh, std::size_t n, std::uint8_t* hits) const {
+    raycast::occluded(bvh, std::span<const Ray>(rays, n), std::span<const double>(t_min, n),
+                      std::span<const double>(t_max, n), hits);
   }
 };
 
@@ -94,38 +98,42 @@ void require_closed_mesh(const Scene& scene, int object) {
                                        "of opposite orientation, vertices matched by position)");
 }
 
-void occluded(const SceneBvh& bvh, const RayBatch& rays, std::uint8_t* out, const CancelFlag* cancel) {
-  const bool grouped = detail::walks_wait_for_memory(bvh);
+namespace {
+
+// A batch query over chunks: on a small tree ray by ray, out[k] = single(ray, t_min,
+// t_max); on a big one a RayGroup at a time, grouped(group, n, out + g) for rays g ..
+// g + n - 1, whose batch forms interleave the walks.
+template <typename Out, typename Single, typename Grouped>
+void run_by_ray_or_group(const SceneBvh& bvh, const RayBatch& rays, Out* out, const CancelFlag* cancel,
+                         const Single& single, const Grouped& grouped) {
+  const bool by_group = detail::walks_wait_for_memory(bvh);
   for_each_chunk(rays.count, cancel, [&](std::size_t first, std::size_t last) {
-    if (!grouped) {  // a small tree: each ray alone, straight from the batch
-      for (std::size_t k = first; k < last; ++k) out[k] = occluded(bvh, rays.ray(k), rays.min_t(k), rays.max_t(k));
+    if (!by_group) {  // straight from the batch
+      for (std::size_t k = first; k < last; ++k) out[k] = single(rays.ray(k), rays.min_t(k), rays.max_t(k));
       return;
     }
     RayGroup group;
     for (std::size_t g = first; g < last; g += RayGroup::size) {
       const std::size_t n = std::min(RayGroup::size, last - g);
       for (std::size_t r = 0; r < n; ++r) group.set(r, rays.ray(g + r), rays.min_t(g + r), rays.max_t(g + r));
-      occluded(bvh, std::span<const Ray>(group.rays, n), std::span<const double>(group.t_min, n),
-               std::span<const double>(group.t_max, n), out + g);
+      grouped(group, n, out + g);
     }
   });
 }
 
+}  // namespace
+
+void occluded(const SceneBvh& bvh, const RayBatch& rays, std::uint8_t* out, const CancelFlag* cancel) {
+  run_by_ray_or_group(
+      bvh, rays, out, cancel, [&](const Ray& ray, double t_min, double t_max) { return occluded(bvh, ray, t_min, t_max); },
+      [&](const RayGroup& group, std::size_t n, std::uint8_t* group_out) { group.occluded(bvh, n, group_out); });
+}
+
 void count_intersections(const SceneBvh& bvh, const RayBatch& rays, std::int32_t* out, const CancelFlag* cancel) {
-  const bool grouped = detail::walks_wait_for_memory(bvh);
-  for_each_chunk(rays.count, cancel, [&](std::size_t first, std::size_t last) {
-    if (!grouped) {  // a small tree: each ray alone, straight from the batch
-      for (std::size_t k = first; k < last; ++k) out[k] = count_crossings(bvh, rays.ray(k), rays.min_t(k), rays.max_t(k));
-      return;
-    }
-    RayGroup group;
-    for (std::size_t g = first; g < last; g += RayGroup::size) {
-      const std::size_t n = std::min(RayGroup::size, last - g);
-      for (std::size_t r = 0; r < n; ++r) group.set(r, rays.ray(g + r), rays.min_t(g + r), rays.max_t(g + r));
-      group.count(bvh, n, -1);
-      std::copy_n(group.counts, n, out + g);
-    }
-  });
+  run_by_ray_or_group(
+      bvh, rays, out, cancel,
+      [&](const Ray& ray, double t_min, double t_max) { return count_crossings(bvh, ray, t_min, t_max); },
+      [&](const RayGroup& group, std::size_t n, std::int32_t* group_out) { group.count(bvh, n, -1, group_out); });
 }
 
 IntersectionList list_intersections(const SceneBvh& bvh, const RayBatch& rays, const CancelFlag* cancel) {
@@ -248,14 +256,15 @@ void contains_in_checked_mesh(const SceneBvh& bvh, const double* points, std::si
     for_each_chunk(size, cancel, [&](std::size_t first, std::size_t last) {
       // A group of rays at a time through the batch count, which interleaves their walks.
       RayGroup group;
+      std::int32_t counts[RayGroup::size];
       for (std::size_t g = first; g < last; g += RayGroup::size) {
         const std::size_t n = std::min(RayGroup::size, last - g);
         for (std::size_t r = 0; r < n; ++r) {
           const double* point = ordered_points.data() + 3 * (g + r);
           group.set(r, Ray{{point[0], point[1], point[2]}, direction}, t_min, infinity);
         }
-        group.count(bvh, n, object);
-        for (std::size_t r = 0; r < n; ++r) out[start + order[g + r]] = static_cast<std::uint8_t>(group.counts[r] % 2);
+        group.count(bvh, n, object, counts);
+        for (std::size_t r = 0; r < n; ++r) out[start + order[g + r]] = static_cast<std::uint8_t>(counts[r] % 2);
       }
     });
   }
