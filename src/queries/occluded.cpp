@@ -92,9 +92,11 @@ void occluded(const SceneBvh& bvh, std::span<const Ray> rays, std::span<const do
     std::uint8_t* hit = out + first;
     for (int r = 0; r < n; ++r) {
       const double high = t_max[first + static_cast<std::size_t>(r)];
-      detail::make_triangle_ray(chunk_rays[r], triangle_rays[r]);
-      hit[r] = occluded_by_plane(bvh, chunk_rays[r], low[r], high) ||
-               occluded_by_loose(bvh, chunk_rays[r], triangle_rays[r], low[r], high);
+      hit[r] = occluded_by_plane(bvh, chunk_rays[r], low[r], high);  // before the triangle set-up's divisions
+      if (!hit[r]) {
+        detail::make_triangle_ray(chunk_rays[r], triangle_rays[r]);
+        hit[r] = occluded_by_loose(bvh, chunk_rays[r], triangle_rays[r], low[r], high);
+      }
       // A ray already occluded needs no walk: an empty range (NaN) skips it.
       walk_max_t[r] = hit[r] ? std::numeric_limits<double>::quiet_NaN() : high;
     }
