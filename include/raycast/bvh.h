@@ -56,11 +56,17 @@ inline constexpr int bvh_packet_width = 4;
 // A triangle's corners are stored in canonical_corner_order (triangle.h), the
 // order the exact test reads them in; SceneBvh::corner_orders gives the listed order back.
 // Unused lanes hold a triangle with three equal corners, which no ray hits.
-struct alignas(32) BvhPacket {
-  double a[3][bvh_packet_width], b[3][bvh_packet_width], c[3][bvh_packet_width];  // [axis][lane]
+// Corner is double, or float where every corner of the tree is a float value
+// (BvhFloatPacket): float to double is exact, so the tests read the same doubles
+// from half the memory.
+template <typename Corner>
+struct alignas(4 * sizeof(Corner)) BasicBvhPacket {
+  Corner a[3][bvh_packet_width], b[3][bvh_packet_width], c[3][bvh_packet_width];  // [axis][lane]
   std::int32_t object[bvh_packet_width];    // -1 in unused lanes
   std::int32_t triangle[bvh_packet_width];  // as BvhPrimitive::triangle
 };
+using BvhPacket = BasicBvhPacket<double>;
+using BvhFloatPacket = BasicBvhPacket<float>;
 
 // How a lane's corners were reordered: canonical corner k (packet a, b, c) is
 // listed corner (order >> 2 k) & 3. This value keeps the listed order (spheres, unused lanes).
@@ -100,7 +106,12 @@ struct DefaultInitAllocator : std::allocator<T> {
 // The acceleration structure of one scene.
 struct SceneBvh {
   std::vector<BvhNode> nodes;             // nodes[0] is the root; empty when nothing is bounded
-  std::vector<BvhPacket, DefaultInitAllocator<BvhPacket>> packets;  // the tree's primitives, in leaf order
+  // The tree's primitives, in leaf order, in one of two forms: float_packets when every
+  // boxed primitive is a triangle whose corners are floats (meshes read from STL, PLY or
+  // float32 arrays), else packets (double corners). The other is empty; with_packets
+  // hands the one in use to a walk.
+  std::vector<BvhPacket, DefaultInitAllocator<BvhPacket>> packets;
+  std::vector<BvhFloatPacket, DefaultInitAllocator<BvhFloatPacket>> float_packets;
   std::vector<std::uint8_t, DefaultInitAllocator<std::uint8_t>> corner_orders;  // per lane (4 packet + lane): how its listed corners were reordered
   std::size_t primitive_count = 0;        // boxed primitives in the packets
   std::vector<BvhPlane> planes;           // unbounded primitives, tested for every ray
@@ -110,6 +121,17 @@ struct SceneBvh {
   double min_sphere_radius = 0; // smallest boxed sphere radius, 0 when there is none
   int max_depth = 0;            // levels of nodes, which bounds the traversal stack
 };
+
+// Calls visit with the tree's packets (a const BvhPacket* or a const BvhFloatPacket*)
+// and returns what it returns: the walks are written once, for either form.
+template <typename Visit>
+decltype(auto) with_packets(const SceneBvh& bvh, Visit&& visit) {
+  if (!bvh.float_packets.empty()) return visit(bvh.float_packets.data());
+  return visit(bvh.packets.data());
+}
+
+// The number of packets in the tree (of either form).
+inline std::size_t packet_count(const SceneBvh& bvh) { return bvh.packets.size() + bvh.float_packets.size(); }
 
 // Builds the BVH of a scene with a parallel binned-SAH build (oneTBB). Triangles
 // with two identical corners are left out: the exact test can never hit them.
@@ -131,7 +153,7 @@ void intersect_scene_bvh(const SceneBvh& bvh, std::span<const Ray> rays, std::sp
 // Where a first hit's triangle is in the tree: its packet and lane; packet is null when
 // the hit is not a triangle in the tree (a plane, a sphere, a loose primitive, a miss).
 struct BvhTriangleRef {
-  const BvhPacket* packet = nullptr;
+  const void* packet = nullptr;  // a BvhPacket or a BvhFloatPacket, as the tree holds them
   int lane = 0;
 };
 

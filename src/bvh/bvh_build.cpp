@@ -3,6 +3,9 @@
 // hold packets of primitives in leaf order (bvh_collapse.cpp).
 
 #include <algorithm>
+#include <atomic>
+#include <bit>
+#include <cstdint>
 #include <cmath>
 #include <limits>
 #ifdef __GLIBC__
@@ -16,6 +19,7 @@
 
 #include "bvh_build_parts.h"
 #include "bvh_leaf.h"
+#include "bvh_traverse_kernel.h"
 
 namespace raycast {
 
@@ -25,6 +29,79 @@ namespace {
 
 bool all_finite_centre(const Sphere& sphere) {
   return std::isfinite(sphere.center[0]) && std::isfinite(sphere.center[1]) && std::isfinite(sphere.center[2]);
+}
+
+// Whether build_scene_bvh may store float corners (allow_float_corners).
+std::atomic<bool> float_corners_allowed{true};
+
+// Whether x is a float value (or not finite: such primitives are never in packets),
+// from its bits: a multiple of the float spacing at its exponent, within float's range.
+// (Not as double(float(x)) == x: GCC 12's SLP vectoriser folds that round trip away
+// when it pairs two of them, and then every double would pass.)
+bool is_float_value(double x) {
+  const auto bits = std::bit_cast<std::uint64_t>(x);
+  const int biased = static_cast<int>(bits >> 52 & 0x7ff);
+  const std::uint64_t mantissa = bits & ((std::uint64_t{1} << 52) - 1);
+  if (biased == 0x7ff) return true;       // an infinity or NaN
+  if (biased == 0) return mantissa == 0;  // zero (double subnormals are far below float's least)
+  const int exponent = biased - 1023;
+  // The value's lowest set bit, 2^(exponent - 52 + zeros), must be no finer than float's
+  // spacing there: 2^(exponent - 23) for normal floats, 2^-149 below them.
+  const int lowest_bit = exponent - 52 + std::countr_zero(mantissa | std::uint64_t{1} << 52);
+  return exponent <= 127 && lowest_bit >= std::max(exponent - 23, -149);
+}
+
+// Whether the tree's packets can hold their corners as floats: no sphere (whose centre
+// and radius the packet keeps in double) and every triangle corner a float value, as
+// in meshes read from STL, PLY or float32 arrays. (Every mesh vertex is checked, used
+// or not: one pass, no lookups.)
+bool corners_are_floats(const Scene& scene) {
+  for (const Object& object : scene.objects) {
+    if (std::holds_alternative<Sphere>(object)) return false;
+    const auto floats = [](const Eigen::Vector3d& v) { return is_float_value(v[0]) && is_float_value(v[1]) && is_float_value(v[2]); };
+    if (const auto* mesh = std::get_if<Mesh>(&object)) {
+      if (!std::all_of(mesh->vertices.begin(), mesh->vertices.end(), floats)) return false;
+    } else if (const auto* single = std::get_if<Triangle>(&object)) {
+      if (!std::all_of(single->corners.begin(), single->corners.end(), floats)) return false;
+    }
+  }
+  return true;
+}
+
+// Fills packets (of either corner type) leaf by leaf, in parallel, each triangle's
+// corners in canonical order (done once here, not per ray); unused lanes keep three
+// equal (zero) corners, which no ray can hit. The array is allocated unwritten and
+// each leaf writes its own packets whole (the leaves' ranges tile them), so that
+// first touching a big tree's packets is shared among the threads.
+template <typename Packets, typename Ids>
+void fill_packets(const Scene& scene, const std::vector<LeafRecord>& leaves, const Ids& ids, std::size_t packet_count,
+                  Packets& packets, SceneBvh& bvh) {
+  using Packet = typename Packets::value_type;
+  packets.resize(packet_count);
+  bvh.corner_orders.resize(packet_count * bvh_packet_width);
+  Packet empty_packet{};
+  for (int lane = 0; lane < bvh_packet_width; ++lane) empty_packet.object[lane] = -1, empty_packet.triangle[lane] = -1;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size(), 1024),
+                    [&](const tbb::blocked_range<std::size_t>& range) {
+                      for (std::size_t l = range.begin(); l != range.end(); ++l) {
+                        const LeafRecord& leaf = leaves[l];
+                        const auto first_packet = static_cast<std::size_t>(leaf.first_packet);
+                        const auto leaf_packets = static_cast<std::size_t>(packet_cost(leaf.ref_count));
+                        std::fill_n(packets.begin() + first_packet, leaf_packets, empty_packet);
+                        std::fill_n(bvh.corner_orders.begin() + first_packet * bvh_packet_width,
+                                    leaf_packets * bvh_packet_width, identity_corner_order);
+                        bool spheres = false;
+                        for (int k = 0; k < leaf.ref_count; ++k) {
+                          const auto& id = ids[leaf.first_ref + k];
+                          spheres = spheres || id.triangle == sphere_marker;
+                          BvhPrimitive p = primitive_at(scene, id.object, id.triangle);
+                          const std::size_t lane = first_packet * bvh_packet_width + static_cast<std::size_t>(k);
+                          bvh.corner_orders[lane] = put_in_canonical_order(p);
+                          set_lane(packets[lane / bvh_packet_width], static_cast<int>(lane % bvh_packet_width), p);
+                        }
+                        if (spheres) bvh.nodes[leaf.node].count[leaf.slot] |= leaf_has_spheres;
+                      }
+                    });
 }
 
 }  // namespace
@@ -108,46 +185,22 @@ SceneBvh build_scene_bvh(const Scene& scene) {
   malloc_trim(0);
 #endif
 
-  // Fill the packets leaf by leaf, in parallel, each triangle's corners in
-  // canonical order (done once here, not per ray); unused lanes keep three equal
-  // (zero) corners, which no ray can hit. The arrays are allocated unwritten and
-  // each leaf writes its own packets whole (the leaves' ranges tile them), so that
-  // first touching a big tree's packets is shared among the threads.
   std::size_t packet_count = 0;
   for (const LeafRecord& leaf : leaves) packet_count += static_cast<std::size_t>(packet_cost(leaf.ref_count));
-  bvh.packets.resize(packet_count);
-  bvh.corner_orders.resize(packet_count * bvh_packet_width);
-  BvhPacket empty_packet{};
-  for (int lane = 0; lane < bvh_packet_width; ++lane) empty_packet.object[lane] = -1, empty_packet.triangle[lane] = -1;
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size(), 1024),
-                    [&](const tbb::blocked_range<std::size_t>& range) {
-                      for (std::size_t l = range.begin(); l != range.end(); ++l) {
-                        const LeafRecord& leaf = leaves[l];
-                        const auto first_packet = static_cast<std::size_t>(leaf.first_packet);
-                        const auto packets = static_cast<std::size_t>(packet_cost(leaf.ref_count));
-                        std::fill_n(bvh.packets.begin() + first_packet, packets, empty_packet);
-                        std::fill_n(bvh.corner_orders.begin() + first_packet * bvh_packet_width,
-                                    packets * bvh_packet_width, identity_corner_order);
-                        bool spheres = false;
-                        for (int k = 0; k < leaf.ref_count; ++k) {
-                          const PrimitiveId& id = ids[leaf.first_ref + k];
-                          spheres = spheres || id.triangle == sphere_marker;
-                          BvhPrimitive p = primitive_at(scene, id.object, id.triangle);
-                          const std::size_t lane = static_cast<std::size_t>(leaf.first_packet) * bvh_packet_width +
-                                                   static_cast<std::size_t>(k);
-                          bvh.corner_orders[lane] = put_in_canonical_order(p);
-                          set_lane(bvh.packets[lane / bvh_packet_width], static_cast<int>(lane % bvh_packet_width), p);
-                        }
-                        if (spheres) bvh.nodes[leaf.node].count[leaf.slot] |= leaf_has_spheres;
-                      }
-                    });
+  if (float_corners_allowed.load(std::memory_order_relaxed) && corners_are_floats(scene))
+    fill_packets(scene, leaves, ids, packet_count, bvh.float_packets, bvh);
+  else
+    fill_packets(scene, leaves, ids, packet_count, bvh.packets, bvh);
   return bvh;
 }
 
 std::size_t bvh_memory_bytes(const SceneBvh& bvh) {
   return bvh.nodes.capacity() * sizeof(BvhNode) +
-         bvh.packets.capacity() * sizeof(BvhPacket) + bvh.corner_orders.capacity() +
+         bvh.packets.capacity() * sizeof(BvhPacket) + bvh.float_packets.capacity() * sizeof(BvhFloatPacket) +
+         bvh.corner_orders.capacity() +
          bvh.planes.capacity() * sizeof(BvhPlane) + bvh.loose.capacity() * sizeof(BvhPrimitive);
 }
+
+void detail::allow_float_corners(bool allowed) { float_corners_allowed = allowed; }
 
 }  // namespace raycast

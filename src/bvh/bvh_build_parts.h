@@ -133,6 +133,7 @@ BuildNodes build_binary_tree(PrimitiveRefs& refs, const Box& box, const Box& cen
 std::vector<BvhNode> collapse(const BuildNode* binary, int& max_depth, std::vector<LeafRecord>& leaves);
 
 // Writes one primitive into a packet lane.
-void set_lane(BvhPacket& packet, int lane, const BvhPrimitive& p);
+template <typename Packet>
+void set_lane(Packet& packet, int lane, const BvhPrimitive& p);
 
 }  // namespace raycast::detail

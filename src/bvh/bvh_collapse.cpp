@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <array>
+#include <type_traits>
 #include <vector>
 
 #include "bvh_build_parts.h"
@@ -80,15 +81,19 @@ std::vector<BvhNode> collapse(const BuildNode* binary, int& max_depth,
   return wide;
 }
 
-// Writes one primitive into a packet lane.
-void set_lane(BvhPacket& packet, int lane, const BvhPrimitive& p) {
+// Writes one primitive into a packet lane (a float packet only gets float values: the build checked).
+template <typename Packet>
+void set_lane(Packet& packet, int lane, const BvhPrimitive& p) {
+  using Corner = std::remove_cvref_t<decltype(packet.a[0][0])>;
   for (int axis = 0; axis < 3; ++axis) {
-    packet.a[axis][lane] = p.a[axis];
-    packet.b[axis][lane] = p.b[axis];
-    packet.c[axis][lane] = p.c[axis];
+    packet.a[axis][lane] = static_cast<Corner>(p.a[axis]);
+    packet.b[axis][lane] = static_cast<Corner>(p.b[axis]);
+    packet.c[axis][lane] = static_cast<Corner>(p.c[axis]);
   }
   packet.object[lane] = p.object;
   packet.triangle[lane] = p.triangle;
 }
+template void set_lane(BvhPacket&, int, const BvhPrimitive&);
+template void set_lane(BvhFloatPacket&, int, const BvhPrimitive&);
 
 }  // namespace raycast::detail

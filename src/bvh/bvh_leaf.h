@@ -43,7 +43,7 @@ struct Search {
   double threshold_scale = 1;  // t_scale * (1 + 2 slack)
   // Where the best hit's corners are when it is a boxed triangle (else null): its
   // normal is computed from them, already in cache, rather than from the scene.
-  const BvhPacket* best_packet = nullptr;
+  const void* best_packet = nullptr;  // a BvhPacket or BvhFloatPacket, as the tree holds them
   int best_lane = 0;
 };
 
@@ -154,8 +154,9 @@ inline double leaf_primitive_t(const BvhPrimitive& p, const Ray& ray, const Tria
   return leaf_triangle_t(p.a, p.b, p.c, r);
 }
 
-// One lane of a packet as a primitive.
-inline BvhPrimitive packet_lane(const BvhPacket& packet, int lane) {
+// One lane of a packet (of either corner type) as a primitive.
+template <typename Packet>
+inline BvhPrimitive packet_lane(const Packet& packet, int lane) {
   BvhPrimitive p;
   for (int axis = 0; axis < 3; ++axis) {
     p.a[axis] = packet.a[axis][lane];
@@ -181,7 +182,7 @@ inline float round_up_to_float(double x) {
 // or as near and earlier among objects, then triangles. Branch-free: whether a
 // hit beats the best is random from ray to ray.
 // packet and lane locate a boxed triangle's corners (null for anything else).
-inline void offer(Search& search, double t, int object, int triangle, const BvhPacket* packet = nullptr,
+inline void offer(Search& search, double t, int object, int triangle, const void* packet = nullptr,
                   int lane = 0) {
   triangle = triangle < 0 ? -1 : triangle;
   const bool better = (!search.found | (t < search.best_t) |
@@ -208,7 +209,8 @@ inline void test_primitives(const BvhPrimitive* first, std::uint32_t count, cons
 }
 
 // Tests count packets from first lane by lane (the portable leaf test) and offers their hits.
-inline void test_packets(const BvhPacket* first, std::uint32_t count, const Ray& ray,
+template <typename Packet>
+inline void test_packets(const Packet* first, std::uint32_t count, const Ray& ray,
                          const TriangleRay& triangle_ray, double min_t, Search& search) {
   for (std::uint32_t k = 0; k < count; ++k)
     for (int lane = 0; lane < bvh_packet_width; ++lane) {

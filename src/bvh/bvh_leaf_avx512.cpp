@@ -13,13 +13,18 @@
 #include <immintrin.h>
 
 #include <limits>
+#include <type_traits>
 
 #include "bvh_traverse_kernel.h"
+#include "packet_lanes_avx2.h"
 
 namespace raycast::detail {
 
-void test_shared_corner_leaf_avx512(const BvhPacket* first, std::uint32_t count, unsigned active,
-                                    const SharedCornerRays& rays, Search* searches) {
+namespace {
+
+template <typename Packet>
+void test_shared_corner_leaf(const Packet* first, std::uint32_t count, unsigned active, const SharedCornerRays& rays,
+                             Search* searches) {
   constexpr int groups = large_bundle / 8;
   const TriangleRay& shared = *rays.shared;
   const int kx = shared.kx, ky = shared.ky, kz = shared.kz;
@@ -41,13 +46,14 @@ void test_shared_corner_leaf_avx512(const BvhPacket* first, std::uint32_t count,
   const __m256d origin_x = _mm256_set1_pd(shared.origin[kx]), origin_y = _mm256_set1_pd(shared.origin[ky]),
                 origin_z = _mm256_set1_pd(shared.origin[kz]);
   for (std::uint32_t k = 0; k < count; ++k) {
-    const BvhPacket& p = first[k];
+    const Packet& p = first[k];
     // The packet's corners relative to the shared origin, in the shared axis order:
     // a - origin per coordinate, four triangles at once, then one lane at a time broadcast.
     alignas(32) double relative[9][bvh_packet_width];
-    const double* const coordinates[9] = {p.a[kx], p.a[ky], p.a[kz], p.b[kx], p.b[ky], p.b[kz], p.c[kx], p.c[ky], p.c[kz]};
+    using Corner = std::remove_cvref_t<decltype(p.a[0][0])>;
+    const Corner* const coordinates[9] = {p.a[kx], p.a[ky], p.a[kz], p.b[kx], p.b[ky], p.b[kz], p.c[kx], p.c[ky], p.c[kz]};
     const __m256d origins[3] = {origin_x, origin_y, origin_z};
-    for (int c = 0; c < 9; ++c) _mm256_store_pd(relative[c], _mm256_sub_pd(_mm256_load_pd(coordinates[c]), origins[c % 3]));
+    for (int c = 0; c < 9; ++c) _mm256_store_pd(relative[c], _mm256_sub_pd(load_lanes(coordinates[c]), origins[c % 3]));
     for (int lane = 0; lane < bvh_packet_width; ++lane) {
       if (p.object[lane] < 0) continue;  // an unused lane: no ray hits it
       const __m512d a_kx = _mm512_set1_pd(relative[0][lane]), a_ky = _mm512_set1_pd(relative[1][lane]),
@@ -98,6 +104,17 @@ void test_shared_corner_leaf_avx512(const BvhPacket* first, std::uint32_t count,
       }
     }
   }
+}
+
+}  // namespace
+
+void test_shared_corner_leaf_avx512(const BvhPacket* first, std::uint32_t count, unsigned active,
+                                    const SharedCornerRays& rays, Search* searches) {
+  test_shared_corner_leaf(first, count, active, rays, searches);
+}
+void test_shared_corner_leaf_avx512(const BvhFloatPacket* first, std::uint32_t count, unsigned active,
+                                    const SharedCornerRays& rays, Search* searches) {
+  test_shared_corner_leaf(first, count, active, rays, searches);
 }
 
 }  // namespace raycast::detail

@@ -146,8 +146,9 @@ int start_ray(const SceneBvh& bvh, const Ray& ray, double min_t, bool origin_sou
 bool finish_unsound_ray(const SceneBvh& bvh, const Ray& ray, double min_t, bool zero_direction,
                         const TriangleRay& triangle_ray, Search& search) {
   if (zero_direction || bvh.nodes.empty()) return false;
-  detail::test_packets(bvh.packets.data(), static_cast<std::uint32_t>(bvh.packets.size()), ray, triangle_ray,
-                       min_t, search);
+  with_packets(bvh, [&](const auto* packets) {
+    detail::test_packets(packets, static_cast<std::uint32_t>(packet_count(bvh)), ray, triangle_ray, min_t, search);
+  });
   return false;
 }
 
@@ -361,15 +362,17 @@ void intersect_scene_bvh(const SceneBvh& bvh, std::span<const Ray> rays, std::sp
 
 std::array<Eigen::Vector3d, 3> listed_corners(const SceneBvh& bvh, BvhTriangleRef ref) {
   // The packet holds the corners in canonical order; corner_orders says where each was listed.
-  const BvhPacket& packet = *ref.packet;
-  const int lane = ref.lane;
-  const unsigned order = bvh.corner_orders[static_cast<std::size_t>(&packet - bvh.packets.data()) * bvh_packet_width +
-                                           static_cast<std::size_t>(lane)];
-  std::array<Eigen::Vector3d, 3> listed;
-  listed[order & 3] = Eigen::Vector3d(packet.a[0][lane], packet.a[1][lane], packet.a[2][lane]);
-  listed[order >> 2 & 3] = Eigen::Vector3d(packet.b[0][lane], packet.b[1][lane], packet.b[2][lane]);
-  listed[order >> 4 & 3] = Eigen::Vector3d(packet.c[0][lane], packet.c[1][lane], packet.c[2][lane]);
-  return listed;
+  return with_packets(bvh, [&](const auto* packets) {
+    const auto& packet = *static_cast<decltype(packets)>(ref.packet);
+    const int lane = ref.lane;
+    const unsigned order = bvh.corner_orders[static_cast<std::size_t>(&packet - packets) * bvh_packet_width +
+                                             static_cast<std::size_t>(lane)];
+    std::array<Eigen::Vector3d, 3> listed;
+    listed[order & 3] = Eigen::Vector3d(packet.a[0][lane], packet.a[1][lane], packet.a[2][lane]);
+    listed[order >> 2 & 3] = Eigen::Vector3d(packet.b[0][lane], packet.b[1][lane], packet.b[2][lane]);
+    listed[order >> 4 & 3] = Eigen::Vector3d(packet.c[0][lane], packet.c[1][lane], packet.c[2][lane]);
+    return listed;
+  });
 }
 
 BvhOrigin make_bvh_origin(const SceneBvh& bvh, const Eigen::Vector3d& origin) {

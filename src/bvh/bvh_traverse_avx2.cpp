@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "bvh_traverse_kernel.h"
+#include "packet_lanes_avx2.h"
 
 namespace raycast::detail {
 
@@ -62,7 +63,8 @@ struct Avx2LeafTest {
   Avx2LeafTest(const Ray& ray_in, const TriangleRay& r_in, double min_t_in, Search& search_in)
       : ray(ray_in), r(r_in), min_t(min_t_in), search(search_in) {}
 
-  void operator()(const BvhPacket* first, std::uint32_t count) const {
+  template <typename Packet>
+  void operator()(const Packet* first, std::uint32_t count) const {
     const bool spheres = (count & leaf_has_spheres) != 0;
     count &= ~leaf_has_spheres;
     if (r.parallel) {
@@ -81,14 +83,15 @@ struct Avx2LeafTest {
     __m256d a_kx, a_ky, a_kz, b_kx, b_ky, b_kz, c_kx, c_ky, c_kz;
   };
 
-  RelativePacket relative_packet(const BvhPacket& p) const {
+  template <typename Packet>
+  RelativePacket relative_packet(const Packet& p) const {
     const __m256d origin_x = _mm256_broadcast_sd(&r.origin[r.kx]), origin_y = _mm256_broadcast_sd(&r.origin[r.ky]),
                   origin_z = _mm256_broadcast_sd(&r.origin[r.kz]);
-    return {_mm256_sub_pd(_mm256_load_pd(p.a[r.kx]), origin_x), _mm256_sub_pd(_mm256_load_pd(p.a[r.ky]), origin_y),
-            _mm256_sub_pd(_mm256_load_pd(p.a[r.kz]), origin_z), _mm256_sub_pd(_mm256_load_pd(p.b[r.kx]), origin_x),
-            _mm256_sub_pd(_mm256_load_pd(p.b[r.ky]), origin_y), _mm256_sub_pd(_mm256_load_pd(p.b[r.kz]), origin_z),
-            _mm256_sub_pd(_mm256_load_pd(p.c[r.kx]), origin_x), _mm256_sub_pd(_mm256_load_pd(p.c[r.ky]), origin_y),
-            _mm256_sub_pd(_mm256_load_pd(p.c[r.kz]), origin_z)};
+    return {_mm256_sub_pd(load_lanes(p.a[r.kx]), origin_x), _mm256_sub_pd(load_lanes(p.a[r.ky]), origin_y),
+            _mm256_sub_pd(load_lanes(p.a[r.kz]), origin_z), _mm256_sub_pd(load_lanes(p.b[r.kx]), origin_x),
+            _mm256_sub_pd(load_lanes(p.b[r.ky]), origin_y), _mm256_sub_pd(load_lanes(p.b[r.kz]), origin_z),
+            _mm256_sub_pd(load_lanes(p.c[r.kx]), origin_x), _mm256_sub_pd(load_lanes(p.c[r.ky]), origin_y),
+            _mm256_sub_pd(load_lanes(p.c[r.kz]), origin_z)};
   }
 
   // The rest of the watertight test on one packet, from its relative corners: each
@@ -130,7 +133,8 @@ struct Avx2LeafTest {
   }
 
   // hit_lanes on one packet, then the offers (only for a ray that is not parallel).
-  void test_relative(const BvhPacket& p, const RelativePacket& q, bool spheres) const {
+  template <typename Packet>
+  void test_relative(const Packet& p, const RelativePacket& q, bool spheres) const {
     __m256d t;
     unsigned mask = hit_lanes(q, t);
     if (spheres) {
@@ -156,8 +160,11 @@ struct Avx2LeafTest {
 
 }  // namespace
 
-unsigned packet_hits_within_avx2(const BvhPacket& packet, const Ray& ray, const TriangleRay& triangle_ray, double min_t,
-                                 double max_t) {
+namespace {
+
+template <typename Packet>
+unsigned packet_hits_within(const Packet& packet, const Ray& ray, const TriangleRay& triangle_ray, double min_t,
+                            double max_t) {
   if (triangle_ray.parallel) return 0;
   Search unused;
   const Avx2LeafTest test(ray, triangle_ray, min_t, unused);
@@ -168,9 +175,22 @@ unsigned packet_hits_within_avx2(const BvhPacket& packet, const Ray& ray, const 
   return mask & static_cast<unsigned>(_mm256_movemask_pd(within));
 }
 
+}  // namespace
+
+unsigned packet_hits_within_avx2(const BvhPacket& packet, const Ray& ray, const TriangleRay& triangle_ray, double min_t,
+                                 double max_t) {
+  return packet_hits_within(packet, ray, triangle_ray, min_t, max_t);
+}
+unsigned packet_hits_within_avx2(const BvhFloatPacket& packet, const Ray& ray, const TriangleRay& triangle_ray,
+                                 double min_t, double max_t) {
+  return packet_hits_within(packet, ray, triangle_ray, min_t, max_t);
+}
+
 void traverse_avx2(const SceneBvh& bvh, const Ray& ray, const TriangleRay& triangle_ray, double min_t,
                    Search& search, const BoxRay& box_ray) {
-  traverse_with(bvh, search, Avx2BoxTest(box_ray), Avx2LeafTest(ray, triangle_ray, min_t, search));
+  with_packets(bvh, [&](const auto* packets) {
+    traverse_with(bvh, packets, search, Avx2BoxTest(box_ray), Avx2LeafTest(ray, triangle_ray, min_t, search));
+  });
 }
 
 void traverse_interleaved_avx2(const SceneBvh& bvh, int count, const Ray* rays, const TriangleRay* triangle_rays,
@@ -196,45 +216,46 @@ void traverse_interleaved_avx2(const SceneBvh& bvh, int count, const Ray* rays, 
   int live_count = 0;
   int next_ray = 0;
   const BvhNode* nodes = bvh.nodes.data();
-  const BvhPacket* packets = bvh.packets.data();
-  for (; live_count < std::min(count, interleaved_rays); ++live_count, ++next_ray)
-    walks[live_count] = {stack_storage.data() + capacity * static_cast<std::size_t>(live_count), 0, 0, 0, next_ray};
-  prefetch_child(nodes, packets, 0, 0);
-  while (live_count > 0) {
-    for (int k = 0; k < live_count;) {
-      Walk& w = walks[k];
-      const int r = w.ray;
-      Search& search = searches[r];
-      const Avx2LeafTest leaf_test(rays[r], triangle_rays[r], min_t[r], search);
-      if (w.leaf != 0) {
-        leaf_test(packets + w.node, w.leaf);
-      } else {
-        // Open the node: push the live children sorted by entry, nearest on top.
-        alignas(32) float entries[bvh_width];
-        const BvhNode& current = nodes[w.node];
-        const unsigned mask = Avx2BoxTest(box_rays[r])(current, search.best_threshold, entries);
-        push_live_children(current, mask, entries, w.stack, w.size, nodes, packets);
-      }
-      // Take the nearest waiting child still alive.
-      bool moved = false;
-      while (w.size > 0) {
-        const StackEntry next = w.stack[--w.size];
-        if (next.entry > search.best_threshold * alive_factor) continue;
-        w.node = next.child;
-        w.leaf = next.count;
-        moved = true;
-        break;
-      }
-      if (moved) {
-        ++k;
-      } else if (next_ray < count) {
-        w = {w.stack, 0, 0, 0, next_ray++};  // finished: its slot takes the next ray (the root is cached)
-        ++k;
-      } else {
-        std::swap(w, walks[--live_count]);  // finished, none left: its place goes to the last walk
+  with_packets(bvh, [&](const auto* packets) {
+    for (; live_count < std::min(count, interleaved_rays); ++live_count, ++next_ray)
+      walks[live_count] = {stack_storage.data() + capacity * static_cast<std::size_t>(live_count), 0, 0, 0, next_ray};
+    prefetch_child(nodes, packets, 0, 0);
+    while (live_count > 0) {
+      for (int k = 0; k < live_count;) {
+        Walk& w = walks[k];
+        const int r = w.ray;
+        Search& search = searches[r];
+        const Avx2LeafTest leaf_test(rays[r], triangle_rays[r], min_t[r], search);
+        if (w.leaf != 0) {
+          leaf_test(packets + w.node, w.leaf);
+        } else {
+          // Open the node: push the live children sorted by entry, nearest on top.
+          alignas(32) float entries[bvh_width];
+          const BvhNode& current = nodes[w.node];
+          const unsigned mask = Avx2BoxTest(box_rays[r])(current, search.best_threshold, entries);
+          push_live_children(current, mask, entries, w.stack, w.size, nodes, packets);
+        }
+        // Take the nearest waiting child still alive.
+        bool moved = false;
+        while (w.size > 0) {
+          const StackEntry next = w.stack[--w.size];
+          if (next.entry > search.best_threshold * alive_factor) continue;
+          w.node = next.child;
+          w.leaf = next.count;
+          moved = true;
+          break;
+        }
+        if (moved) {
+          ++k;
+        } else if (next_ray < count) {
+          w = {w.stack, 0, 0, 0, next_ray++};  // finished: its slot takes the next ray (the root is cached)
+          ++k;
+        } else {
+          std::swap(w, walks[--live_count]);  // finished, none left: its place goes to the last walk
+        }
       }
     }
-  }
+  });
 }
 
 namespace {
@@ -558,9 +579,10 @@ struct SharedSlabTest {
 // rays whose best hit does not rule it out; leaves are tested at once for those rays.
 // Nodes are opened with slab_test when the rays share slabs, else with each ray's
 // own box_tests (exactly one of the two is given).
-template <int bundle_size, typename LeafTest>
-void walk_bundle(const SceneBvh& bvh, const Search* searches, const SharedSlabTest<(bundle_size + 7) / 8>* slab_test,
-                 const Avx2BoxTest* box_tests, const LeafTest& leaf_test) {
+template <int bundle_size, typename Packet, typename LeafTest>
+void walk_bundle(const SceneBvh& bvh, const Packet* packets, const Search* searches,
+                 const SharedSlabTest<(bundle_size + 7) / 8>* slab_test, const Avx2BoxTest* box_tests,
+                 const LeafTest& leaf_test) {
   constexpr int groups = (bundle_size + 7) / 8, lanes = 8 * groups;
   const __m256 infinity = _mm256_set1_ps(std::numeric_limits<float>::infinity());
   const __m256 largest_limit = _mm256_set1_ps(std::numeric_limits<float>::max());
@@ -593,7 +615,6 @@ void walk_bundle(const SceneBvh& bvh, const Search* searches, const SharedSlabTe
   Waiting<groups>* stack = stack_room.data();
   int size = 0;
   const BvhNode* nodes = bvh.nodes.data();
-  const BvhPacket* packets = bvh.packets.data();
   load_limits();
   std::int32_t node = 0;
   unsigned active = (1u << bundle_size) - 1;
@@ -736,7 +757,8 @@ struct BundleLeafTest {
     return __builtin_popcount(active) > 4 * groups_live;
   }
 
-  void operator()(const BvhPacket* first, std::uint32_t count, unsigned active) const {
+  template <typename Packet>
+  void operator()(const Packet* first, std::uint32_t count, unsigned active) const {
     if (wide != nullptr && !(count & leaf_has_spheres)) {
       const bool pays = wide_pays(active);
       history->count(pays);
@@ -779,10 +801,14 @@ void traverse_bundle(const SceneBvh& bvh, const Ray* rays, const TriangleRay* tr
   using SlabTest = SharedSlabTest<(bundle_size + 7) / 8>;
   if (SlabTest::applies(box_rays, bundle_size)) {
     const SlabTest slab_test(box_rays, bundle_size);
-    walk_bundle<bundle_size>(bvh, searches, &slab_test, nullptr, leaf_test);
+    with_packets(bvh, [&](const auto* packets) {
+      walk_bundle<bundle_size>(bvh, packets, searches, &slab_test, nullptr, leaf_test);
+    });
   } else {
     const Avx2BoxTest box_tests[bundle_size] = {Avx2BoxTest(box_rays[index])...};
-    walk_bundle<bundle_size>(bvh, searches, nullptr, box_tests, leaf_test);
+    with_packets(bvh, [&](const auto* packets) {
+      walk_bundle<bundle_size>(bvh, packets, searches, nullptr, box_tests, leaf_test);
+    });
   }
 }
 
@@ -984,7 +1010,7 @@ bool trace_large_shared_origin_bundle_avx2(const SceneBvh& bvh, const BvhOrigin&
   WideLeafHistory history = wide_leaf_history;
   leaf_test.history = &history;
   leaf_test.always_wide = wide_leaf_policy() == WideLeafPolicy::always;
-  walk_bundle<count>(bvh, searches, &slab_test, nullptr, leaf_test);
+  with_packets(bvh, [&](const auto* packets) { walk_bundle<count>(bvh, packets, searches, &slab_test, nullptr, leaf_test); });
   wide_leaf_history = history;
   return true;
 }

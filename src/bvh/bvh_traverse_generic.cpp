@@ -32,8 +32,10 @@ struct ScalarBoxTest {
 
 void traverse_generic(const SceneBvh& bvh, const Ray& ray, const TriangleRay& triangle_ray, double min_t,
                       Search& search, const BoxRay& box_ray) {
-  traverse_with(bvh, search, ScalarBoxTest{box_ray}, [&](const BvhPacket* first, std::uint32_t count) {
-    test_packets(first, count & ~leaf_has_spheres, ray, triangle_ray, min_t, search);
+  with_packets(bvh, [&](const auto* packets) {
+    traverse_with(bvh, packets, search, ScalarBoxTest{box_ray}, [&](const auto* first, std::uint32_t count) {
+      test_packets(first, count & ~leaf_has_spheres, ray, triangle_ray, min_t, search);
+    });
   });
 }
 

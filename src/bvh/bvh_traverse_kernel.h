@@ -121,7 +121,8 @@ class TraversalStack {
 
 // Asks the memory system early for a child that a walk will open (or drop): the
 // wait for a node or leaf that is not cached, not the tests, limits big meshes.
-inline void prefetch_child(const BvhNode* nodes, const BvhPacket* packets, std::int32_t child, std::uint32_t count) {
+template <typename Packet>
+inline void prefetch_child(const BvhNode* nodes, const Packet* packets, std::int32_t child, std::uint32_t count) {
   const char* first;
   std::size_t bytes;
   if (count == 0) {
@@ -129,15 +130,16 @@ inline void prefetch_child(const BvhNode* nodes, const BvhPacket* packets, std::
     bytes = sizeof(BvhNode);
   } else {
     first = reinterpret_cast<const char*>(packets + child);
-    bytes = sizeof(BvhPacket) * (count & ~leaf_has_spheres);
+    bytes = sizeof(Packet) * (count & ~leaf_has_spheres);
   }
   for (std::size_t offset = 0; offset < bytes; offset += 64) __builtin_prefetch(first + offset);
 }
 
 // Pushes the children of `current` in mask onto the stack, sorted by their entry t
 // above the entries already there (nearest on top), and asks for each one's memory.
+template <typename Packet>
 inline void push_live_children(const BvhNode& current, unsigned mask, const float* entries, StackEntry* stack,
-                               int& size, const BvhNode* nodes, const BvhPacket* packets) {
+                               int& size, const BvhNode* nodes, const Packet* packets) {
   const int first = size;
   while (mask != 0) {
     const int slot = __builtin_ctz(mask);
@@ -156,15 +158,15 @@ inline void push_live_children(const BvhNode& current, unsigned mask, const floa
 
 // Ordered depth-first traversal. BoxTest(node, best_threshold, entries) returns the
 // bit mask of live children and writes their entry t; LeafTest(first, count) tests
-// a leaf's packets. Live children are visited nearest first; a waiting child is
+// a leaf's packets (of the tree's packet type, from packets). Live children are visited nearest first; a waiting child is
 // dropped when its entry exceeds the best hit.
-template <typename BoxTest, typename LeafTest>
-inline void traverse_with(const SceneBvh& bvh, Search& search, const BoxTest& box_test, const LeafTest& leaf_test) {
+template <typename Packet, typename BoxTest, typename LeafTest>
+inline void traverse_with(const SceneBvh& bvh, const Packet* packets, Search& search, const BoxTest& box_test,
+                          const LeafTest& leaf_test) {
   TraversalStack<StackEntry, 192> stack_room(bvh);
   StackEntry* stack = stack_room.data();
   int size = 0;
   const BvhNode* nodes = bvh.nodes.data();
-  const BvhPacket* packets = bvh.packets.data();
 
   std::int32_t node = 0;
   while (true) {
@@ -297,6 +299,8 @@ struct alignas(64) SharedCornerRays {
 // exactly as Avx2LeafTest does (only call when the CPU has AVX-512F; no spheres).
 void test_shared_corner_leaf_avx512(const BvhPacket* first, std::uint32_t count, unsigned active,
                                     const SharedCornerRays& rays, Search* searches);
+void test_shared_corner_leaf_avx512(const BvhFloatPacket* first, std::uint32_t count, unsigned active,
+                                    const SharedCornerRays& rays, Search* searches);
 
 // The walk with 8-wide AVX2 box tests (only call when the CPU has AVX2).
 void traverse_avx2(const SceneBvh& bvh, const Ray& ray, const TriangleRay& triangle_ray, double min_t,
@@ -307,6 +311,8 @@ void traverse_avx2(const SceneBvh& bvh, const Ray& ray, const TriangleRay& trian
 // are never hit), four lanes side by side (AVX2 only).
 unsigned packet_hits_within_avx2(const BvhPacket& packet, const Ray& ray, const TriangleRay& triangle_ray, double min_t,
                                  double max_t);
+unsigned packet_hits_within_avx2(const BvhFloatPacket& packet, const Ray& ray, const TriangleRay& triangle_ray,
+                                 double min_t, double max_t);
 
 // Whether the tree is bigger than a core's L2 cache (2 MiB on the machine measured),
 // where walks wait for memory and interleaving several rays' walks pays; below it
@@ -375,6 +381,11 @@ void limit_traversal_kernel(TraversalKernel kernel);
 
 // The kernel the fast path runs now: the best the CPU offers within the limit.
 TraversalKernel active_traversal_kernel();
+
+// Whether build_scene_bvh may store float corners (BvhFloatPacket) where every corner
+// is a float (the default), or must store double corners (false: for tests, which
+// check that both forms give the same answers).
+void allow_float_corners(bool allowed);
 
 // Whether that kernel is a SIMD one, whose AVX2 packet tests the queries' leaves use too.
 inline bool simd_kernel_active() {

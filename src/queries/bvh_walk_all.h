@@ -54,15 +54,13 @@ inline unsigned live_children(const BvhNode& node, const BoxRay& r, float max_th
   return mask;
 }
 
-// Calls visit(first, count) for the packets of every leaf the ray may meet within
-// [t_min, t_max] (all packets when the float walk is not sound for it); stops as
-// soon as visit returns true. Returns whether it was stopped.
-template <typename Visit>
-inline bool walk_all(const SceneBvh& bvh, const Ray& ray, double t_min, double t_max, const Visit& visit) {
+// walk_all on the tree's packets, of type Packet.
+template <typename Packet, typename Visit>
+inline bool walk_all_with(const SceneBvh& bvh, const Packet* packets, const Ray& ray, double t_min, double t_max,
+                          const Visit& visit) {
   if (bvh.nodes.empty() || !(t_min <= t_max)) return false;
   int exponent = 0;
-  if (!walk_is_sound(bvh, ray, t_min, exponent))
-    return visit(bvh.packets.data(), static_cast<std::uint32_t>(bvh.packets.size()));
+  if (!walk_is_sound(bvh, ray, t_min, exponent)) return visit(packets, static_cast<std::uint32_t>(packet_count(bvh)));
   BoxRay box_ray;
   float below[3], above[3];
   make_origin_brackets(ray.origin, below, above);
@@ -81,7 +79,7 @@ inline bool walk_all(const SceneBvh& bvh, const Ray& ray, double t_min, double t
     // memory (nodes and packets not in cache), not on the tests, and this overlaps the waits.
     for (unsigned live = mask; live != 0; live &= live - 1) {
       const int slot = __builtin_ctz(live);
-      prefetch_child(bvh.nodes.data(), bvh.packets.data(), current.child[slot], current.count[slot]);
+      prefetch_child(bvh.nodes.data(), packets, current.child[slot], current.count[slot]);
     }
     while (mask != 0) {
       const int slot = __builtin_ctz(mask);
@@ -89,13 +87,22 @@ inline bool walk_all(const SceneBvh& bvh, const Ray& ray, double t_min, double t
       const std::uint32_t count = current.count[slot] & ~leaf_has_spheres;
       if (count == 0) {
         stack[size++] = current.child[slot];
-      } else if (visit(bvh.packets.data() + current.child[slot], count)) {
+      } else if (visit(packets + current.child[slot], count)) {
         return true;
       }
     }
     if (size == 0) return false;
     node = stack[--size];
   }
+}
+
+// Calls visit(first, count) for the packets of every leaf the ray may meet within
+// [t_min, t_max] (all packets when the float walk is not sound for it); stops as
+// soon as visit returns true. Returns whether it was stopped. (visit takes either
+// packet type: with_packets.)
+template <typename Visit>
+inline bool walk_all(const SceneBvh& bvh, const Ray& ray, double t_min, double t_max, const Visit& visit) {
+  return with_packets(bvh, [&](const auto* packets) { return walk_all_with(bvh, packets, ray, t_min, t_max, visit); });
 }
 
 // The most walks walk_all_interleaved has in flight at once.
@@ -108,9 +115,9 @@ inline constexpr int interleaved_all_hit_walks = 12;
 // to a node or a leaf (both asked for, prefetched, when found), so that the waits of
 // several rays for memory overlap, and a finished walk's slot takes the next ray.
 // For trees too big for the caches, where walks wait on memory.
-template <typename Visit>
-inline void walk_all_interleaved(const SceneBvh& bvh, int count, const Ray* rays, const double* t_min,
-                                 const double* t_max, const Visit& visit) {
+template <typename Packet, typename Visit>
+inline void walk_all_interleaved_with(const SceneBvh& bvh, const Packet* packets, int count, const Ray* rays,
+                                      const double* t_min, const double* t_max, const Visit& visit) {
   if (bvh.nodes.empty()) return;
   struct Entry {
     std::int32_t child;
@@ -129,14 +136,13 @@ inline void walk_all_interleaved(const SceneBvh& bvh, int count, const Ray* rays
   if (stack_storage.size() < capacity * interleaved_all_hit_walks)
     stack_storage.resize(capacity * interleaved_all_hit_walks);
   const BvhNode* nodes = bvh.nodes.data();
-  const BvhPacket* packets = bvh.packets.data();
   // Starts ray r's walk in w; false when the ray needs no walk (an empty range) or
   // gets every packet at once (the float walk cannot vouch for it), as in walk_all.
   const auto start = [&](Walk& w, int r) {
     if (!(t_min[r] <= t_max[r])) return false;
     int exponent = 0;
     if (!walk_is_sound(bvh, rays[r], t_min[r], exponent)) {
-      (void)visit(r, packets, static_cast<std::uint32_t>(bvh.packets.size()));
+      (void)visit(r, packets, static_cast<std::uint32_t>(packet_count(bvh)));
       return false;
     }
     float below[3], above[3];
@@ -183,6 +189,12 @@ inline void walk_all_interleaved(const SceneBvh& bvh, int count, const Ray* rays
       }
     }
   }
+}
+
+template <typename Visit>
+inline void walk_all_interleaved(const SceneBvh& bvh, int count, const Ray* rays, const double* t_min,
+                                 const double* t_max, const Visit& visit) {
+  with_packets(bvh, [&](const auto* packets) { walk_all_interleaved_with(bvh, packets, count, rays, t_min, t_max, visit); });
 }
 
 }  // namespace

@@ -6,6 +6,8 @@
 
 #include <immintrin.h>
 
+#include "bvh/packet_lanes_avx2.h"
+
 namespace raycast::detail {
 
 namespace {
@@ -16,10 +18,11 @@ struct ShearedCorner {
   __m256d x, y;
 };
 
-ShearedCorner shear_corner(const double (&corner)[3][bvh_packet_width], const CrossingRay& r) {
-  const __m256d rel_x = _mm256_sub_pd(_mm256_load_pd(corner[r.kx]), _mm256_set1_pd(r.origin[r.kx]));
-  const __m256d rel_y = _mm256_sub_pd(_mm256_load_pd(corner[r.ky]), _mm256_set1_pd(r.origin[r.ky]));
-  const __m256d rel_z = _mm256_sub_pd(_mm256_load_pd(corner[r.kz]), _mm256_set1_pd(r.origin[r.kz]));
+template <typename Corner>
+ShearedCorner shear_corner(const Corner (&corner)[3][bvh_packet_width], const CrossingRay& r) {
+  const __m256d rel_x = _mm256_sub_pd(load_lanes(corner[r.kx]), _mm256_set1_pd(r.origin[r.kx]));
+  const __m256d rel_y = _mm256_sub_pd(load_lanes(corner[r.ky]), _mm256_set1_pd(r.origin[r.ky]));
+  const __m256d rel_z = _mm256_sub_pd(load_lanes(corner[r.kz]), _mm256_set1_pd(r.origin[r.kz]));
   return {_mm256_sub_pd(rel_x, _mm256_mul_pd(_mm256_set1_pd(r.shear_x), rel_z)),
           _mm256_sub_pd(rel_y, _mm256_mul_pd(_mm256_set1_pd(r.shear_y), rel_z))};
 }
@@ -40,9 +43,8 @@ void decided_edge_signs(const ShearedCorner& p, const ShearedCorner& q, __m256d&
   negative = _mm256_and_pd(decided, _mm256_cmp_pd(difference, zero, _CMP_LT_OQ));
 }
 
-}  // namespace
-
-unsigned crossing_candidates_avx2(const BvhPacket& packet, const CrossingRay& ray) {
+template <typename Packet>
+unsigned crossing_candidates(const Packet& packet, const CrossingRay& ray) {
   const ShearedCorner a = shear_corner(packet.a, ray), b = shear_corner(packet.b, ray), c = shear_corner(packet.c, ray);
   // cross_triangle's U (edge b -> c), V (c -> a) and W (a -> b).
   __m256d u_positive, u_negative, v_positive, v_negative, w_positive, w_negative;
@@ -58,6 +60,15 @@ unsigned crossing_candidates_avx2(const BvhPacket& packet, const CrossingRay& ra
   const __m256d some_negative = _mm256_or_pd(_mm256_or_pd(u_negative, v_negative), w_negative);
   const __m256d rejected = _mm256_and_pd(all_decided, _mm256_and_pd(some_positive, some_negative));
   return ~static_cast<unsigned>(_mm256_movemask_pd(rejected)) & 0xf;
+}
+
+}  // namespace
+
+unsigned crossing_candidates_avx2(const BvhPacket& packet, const CrossingRay& ray) {
+  return crossing_candidates(packet, ray);
+}
+unsigned crossing_candidates_avx2(const BvhFloatPacket& packet, const CrossingRay& ray) {
+  return crossing_candidates(packet, ray);
 }
 
 }  // namespace raycast::detail

@@ -12,5 +12,6 @@ namespace raycast::detail {
 // would return no crossing. (Only call when the CPU has AVX2; sphere lanes and unused
 // lanes get a meaningless bit, so the caller tests them itself.)
 unsigned crossing_candidates_avx2(const BvhPacket& packet, const CrossingRay& ray);
+unsigned crossing_candidates_avx2(const BvhFloatPacket& packet, const CrossingRay& ray);
 
 }  // namespace raycast::detail

@@ -33,7 +33,8 @@ void cross_primitive(const double a[3], const double b[3], const double c[3], st
 // The lanes of a packet the ray may cross: with the filter, a packet's four triangles
 // are first put through the float filter of the exact signs side by side, and only
 // those it cannot reject take the exact test.
-inline unsigned candidate_lanes(const BvhPacket& packet, const CrossingRay& crossing_ray, bool filter) {
+template <typename Packet>
+inline unsigned candidate_lanes(const Packet& packet, const CrossingRay& crossing_ray, bool filter) {
 #ifdef RAYCAST_HAVE_SIMD_KERNELS
   if (filter) return detail::crossing_candidates_avx2(packet, crossing_ray);
 #endif
@@ -55,11 +56,11 @@ void for_each_unboxed_crossing(const SceneBvh& bvh, const Ray& ray, const Crossi
 }
 
 // The crossings of count packets of a leaf, likewise.
-template <typename Emit>
-void for_each_leaf_crossing(const BvhPacket* first, std::uint32_t count, const Ray& ray, const CrossingRay& crossing_ray,
+template <typename Packet, typename Emit>
+void for_each_leaf_crossing(const Packet* first, std::uint32_t count, const Ray& ray, const CrossingRay& crossing_ray,
                             double t_min, double t_max, int only_object, bool filter, const Emit& emit) {
   for (std::uint32_t k = 0; k < count; ++k) {
-    const BvhPacket& packet = first[k];
+    const Packet& packet = first[k];
     const unsigned candidates = candidate_lanes(packet, crossing_ray, filter);
     for (int lane = 0; lane < bvh_packet_width; ++lane) {
       const std::int32_t object = packet.object[lane];
@@ -81,7 +82,7 @@ void for_each_bvh_crossing(const SceneBvh& bvh, const Ray& ray, double t_min, do
   const CrossingRay crossing_ray = make_crossing_ray(ray);
   for_each_unboxed_crossing(bvh, ray, crossing_ray, t_min, t_max, only_object, emit);
   const bool filter = detail::simd_kernel_active();
-  detail::walk_all(bvh, ray, t_min, t_max, [&](const BvhPacket* first, std::uint32_t count) {
+  detail::walk_all(bvh, ray, t_min, t_max, [&](const auto* first, std::uint32_t count) {
     for_each_leaf_crossing(first, count, ray, crossing_ray, t_min, t_max, only_object, filter, emit);
     return false;
   });
@@ -128,7 +129,7 @@ void count_crossings(const SceneBvh& bvh, std::span<const Ray> rays, std::span<c
       for_each_unboxed_crossing(bvh, chunk_rays[r], crossing_rays[r], low[r], high[r], only_object,
                                 [&](double, int, int) { ++out[r]; });
     }
-    detail::walk_all_interleaved(bvh, n, chunk_rays, low, high, [&](int r, const BvhPacket* leaf, std::uint32_t count) {
+    detail::walk_all_interleaved(bvh, n, chunk_rays, low, high, [&](int r, const auto* leaf, std::uint32_t count) {
       for_each_leaf_crossing(leaf, count, chunk_rays[r], crossing_rays[r], low[r], high[r], only_object, filter,
                              [&](double, int, int) { ++out[r]; });
       return false;

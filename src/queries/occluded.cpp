@@ -35,10 +35,11 @@ bool occluded_by_loose(const SceneBvh& bvh, const Ray& ray, const detail::Triang
 
 // Whether the ray hits a primitive of count packets in range. With AVX2 a packet's
 // four triangles take the exact test side by side (the same t bits), spheres their own.
-bool occluded_in_leaf(const BvhPacket* first, std::uint32_t count, const Ray& ray,
+template <typename Packet>
+bool occluded_in_leaf(const Packet* first, std::uint32_t count, const Ray& ray,
                       const detail::TriangleRay& triangle_ray, double t_min, double t_max, bool simd) {
   for (std::uint32_t k = 0; k < count; ++k) {
-    const BvhPacket& packet = first[k];
+    const Packet& packet = first[k];
 #ifdef RAYCAST_HAVE_SIMD_KERNELS
     if (simd) {
       unsigned spheres = 0;
@@ -69,7 +70,7 @@ bool occluded(const SceneBvh& bvh, const Ray& ray, double t_min, double t_max) {
   const detail::TriangleRay triangle_ray = detail::make_triangle_ray(ray);
   if (occluded_by_loose(bvh, ray, triangle_ray, t_min, t_max)) return true;
   const bool simd = detail::simd_kernel_active();
-  return detail::walk_all(bvh, ray, t_min, t_max, [&](const BvhPacket* first, std::uint32_t count) {
+  return detail::walk_all(bvh, ray, t_min, t_max, [&](const auto* first, std::uint32_t count) {
     return occluded_in_leaf(first, count, ray, triangle_ray, t_min, t_max, simd);
   });
 }
@@ -100,7 +101,7 @@ void occluded(const SceneBvh& bvh, std::span<const Ray> rays, std::span<const do
       // A ray already occluded needs no walk: an empty range (NaN) skips it.
       walk_max_t[r] = hit[r] ? std::numeric_limits<double>::quiet_NaN() : high;
     }
-    detail::walk_all_interleaved(bvh, n, chunk_rays, low, walk_max_t, [&](int r, const BvhPacket* leaf, std::uint32_t count) {
+    detail::walk_all_interleaved(bvh, n, chunk_rays, low, walk_max_t, [&](int r, const auto* leaf, std::uint32_t count) {
       if (!occluded_in_leaf(leaf, count, chunk_rays[r], triangle_rays[r], low[r], walk_max_t[r], simd)) return false;
       hit[r] = 1;
       return true;

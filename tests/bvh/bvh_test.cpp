@@ -481,6 +481,58 @@ void expect_same_hits_on_mesh(const Mesh& mesh, const std::string& name) {
       name + " from outside");
   EXPECT_GT(inside, 500) << name;
   EXPECT_GT(outside, 500) << name;
+  // The same mesh with float corners and no sphere: a tree of float packets.
+  const Mesh rounded = testing::with_float_corners(mesh);
+  const Scene float_scene = scene_of({rounded, Plane{{0, 0, -1.5}, {0, 0, 1}}});
+  const SceneBvh float_bvh = build_scene_bvh(float_scene);
+  ASSERT_FALSE(float_bvh.float_packets.empty()) << name;
+  EXPECT_TRUE(float_bvh.packets.empty()) << name;
+  expect_same_hits(float_scene, float_bvh, viewing_rays(float_scene.camera, 160, 90, 2), 1.0, name + " float view");
+  const int float_inside = expect_same_hits(
+      float_scene, float_bvh, random_rays(2000, Vector3d(-0.5, -0.5, -0.5), Vector3d(0.5, 0.5, 0.5), &rounded, 3),
+      0.0, name + " float corners from inside");
+  EXPECT_GT(float_inside, 500) << name;
+}
+
+// A tree holds float corners exactly when every corner is a float and there is no sphere
+// (whose centre and radius stay double), and then answers as the double tree of the same
+// scene does: the same hits, t bits and normals (from the packets' listed corners).
+TEST(Bvh, FloatCornersWhereEveryCornerIsAFloat) {
+  const Mesh knot = testing::with_float_corners(make_torus_knot(2, 3, 1, 0.25, 300, 16));
+  const Plane floor{{0, 0, -1.5}, {0, 0, 1}};
+  const Triangle single{{Vector3d(0.5, 0.25, 0.125), Vector3d(-1, 0, 2), Vector3d(0, 1.5, -0.75)}};
+  const Scene scene = scene_of({knot, floor, single});
+  const SceneBvh float_bvh = build_scene_bvh(scene);
+  EXPECT_FALSE(float_bvh.float_packets.empty());
+  EXPECT_TRUE(float_bvh.packets.empty());
+  detail::allow_float_corners(false);
+  const SceneBvh double_bvh = build_scene_bvh(scene);
+  detail::allow_float_corners(true);
+  EXPECT_TRUE(double_bvh.float_packets.empty());
+  EXPECT_EQ(double_bvh.packets.size(), float_bvh.float_packets.size());
+  EXPECT_LT(bvh_memory_bytes(float_bvh), bvh_memory_bytes(double_bvh) * 7 / 10);  // packets 176 B, not 320
+  // One corner that is not a float, or a sphere anywhere, and the tree keeps double corners.
+  Triangle off = single;
+  off.corners[1].x() = 0.1;
+  EXPECT_TRUE(build_scene_bvh(scene_of({knot, off})).float_packets.empty());
+  Mesh off_mesh = knot;
+  off_mesh.vertices.back().z() += 0x1p-40;
+  EXPECT_TRUE(build_scene_bvh(scene_of({off_mesh})).float_packets.empty());
+  EXPECT_TRUE(build_scene_bvh(scene_of({knot, Sphere{{0, 0, 0}, 0.5}})).float_packets.empty());
+  // Coordinates at the edges of float's precision and range (a float value or not).
+  const std::pair<double, bool> edges[] = {
+      {1 + 0x1p-23, true},  {1 + 0x1p-24, false}, {3 * 0x1p-149, true}, {0x1p-150, false},
+      {0x1.fffffep127, true}, {0x1p128, false},   {-0x1p-126 * (1 + 0x1p-23), true},
+      {0x1p-127 * (1 + 0x1p-23), false}, {0x1p-1074, false}, {-0.0, true}};
+  for (const auto& [x, is_float] : edges) {
+    const Triangle edge{{Vector3d(x, 0, 0), Vector3d(0, 1, 0), Vector3d(0, 0, 1)}};
+    EXPECT_EQ(build_scene_bvh(scene_of({knot, edge})).float_packets.empty(), !is_float) << x;
+  }
+  // The same answers from both trees, and the exhaustive loop's.
+  const std::vector<Ray> rays = random_rays(3000, Vector3d(-3, -3, -3), Vector3d(3, 3, 3), &knot, 21);
+  const int hits = expect_same_hits(scene, float_bvh, rays, 0.0, "float corners");
+  EXPECT_GT(hits, 1000);
+  expect_same_hits(scene, double_bvh, rays, 0.0, "double corners");
 }
 
 // Every kernel must agree, not only the best one this CPU has (which runs everywhere else here).
@@ -686,15 +738,22 @@ TEST(Bvh, BatchFormWithOwnOriginsAndMinT) {
                                       Plane{{0, -1, 0}, {0.6, 0.8, 0}}, floor};
   bool interleaved = false;
   // A small tree, one big enough for interleaved walks, and planes alone (no tree).
-  for (const Mesh& mesh : {make_torus_knot(2, 3, 1, 0.3, 300, 16), make_height_field(150, 5), Mesh{}}) {
+  // (The last height field has float corners and no sphere: a big tree of float packets.)
+  const Mesh float_field = testing::with_float_corners(make_height_field(150, 5));
+  for (const Mesh& mesh : {make_torus_knot(2, 3, 1, 0.3, 300, 16), make_height_field(150, 5), Mesh{}, float_field}) {
     std::vector<Object> objects = planes;
+    const bool float_corners = &mesh == &float_field;
     if (!mesh.triangles.empty()) {
       objects.insert(objects.begin() + 1, mesh);
-      objects.push_back(Sphere{{0.5, 0.5, 0.5}, 0.3});
+      if (!float_corners) objects.push_back(Sphere{{0.5, 0.5, 0.5}, 0.3});
     }
     const Scene scene = scene_of(objects);
     const SceneBvh bvh = build_scene_bvh(scene);
-    interleaved = interleaved || bvh.nodes.size() * sizeof(BvhNode) + bvh.packets.size() * sizeof(BvhPacket) > (2u << 20);
+    EXPECT_EQ(bvh.float_packets.empty(), !float_corners);
+    if (float_corners) {
+      EXPECT_TRUE(detail::walks_wait_for_memory(bvh)) << "the float height field's tree should be above 2 MiB";
+    }
+    interleaved = interleaved || detail::walks_wait_for_memory(bvh);
     std::vector<Ray> rays = random_rays(2000, Vector3d(-3, -3, -3), Vector3d(3, 3, 3), mesh.triangles.empty() ? nullptr : &mesh, 12);
     const std::vector<Ray> far = random_rays(200, Vector3d(-300, -300, -300), Vector3d(300, 300, 300), nullptr, 13);
     rays.insert(rays.end(), far.begin(), far.end());

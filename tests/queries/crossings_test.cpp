@@ -20,6 +20,7 @@
 #include "bvh/bvh_traverse_kernel.h"
 #include "queries/crossings_avx2.h"
 #include "support/closed_shapes.h"
+#include "support/test_support.h"
 #include "raycast/bvh.h"
 #include "raycast/crossings.h"
 #include "raycast/mesh_gen.h"
@@ -294,18 +295,25 @@ TEST(Crossings, BvhListsWhatTheExhaustiveLoopLists) {
   std::mt19937_64 random(11);
   std::uniform_real_distribution<double> unit(0, 1), sym(-1, 1);
   for (int trial = 0; trial < 6; ++trial) {
+    // Odd trials: every corner a float and no spheres, so the tree holds float packets.
+    const bool float_corners = trial % 2 == 1;
+    const auto corners = [&](Mesh mesh) { return float_corners ? testing::with_float_corners(std::move(mesh)) : mesh; };
+    const Sphere sphere{{0.5, 0.5, 0.5}, 0.2}, small_sphere{{0.8, 0.2, 0.7}, 1e-3};
+    const Triangle small_triangle{{Vector3d(0.5, 0.5, 0.25), Vector3d(0.75, 0.5, 0.5), Vector3d(0.5, 0.75, 0.625)}};
     Scene scene;
-    scene.objects.push_back(make_random_soup(300, 100 + trial));
-    scene.objects.push_back(Sphere{{0.5, 0.5, 0.5}, 0.2});
+    scene.objects.push_back(corners(make_random_soup(300, 100 + trial)));
+    scene.objects.push_back(float_corners ? Object{small_triangle} : Object{sphere});
     scene.objects.push_back(Plane{{0, 0, 0.3}, Vector3d(0.1, 0.2, 1).normalized()});
-    scene.objects.push_back(Triangle{{Vector3d(0, 0, 0), Vector3d(1, 0, 0.2), Vector3d(0, 1, 0.4)}});
-    Mesh ball = make_icosphere({0.3, 0.6, 0.4}, 0.25, 2);
+    scene.objects.push_back(Triangle{{Vector3d(0, 0, 0), Vector3d(1, 0, float_corners ? 0.25 : 0.2),
+                                      Vector3d(0, 1, float_corners ? 0.375 : 0.4)}});
+    Mesh ball = corners(make_icosphere({0.3, 0.6, 0.4}, 0.25, 2));
     scene.objects.push_back(ball);
-    scene.objects.push_back(Sphere{{0.8, 0.2, 0.7}, 1e-3});
-    Mesh bad = make_random_soup(3, 7);
+    if (!float_corners) scene.objects.push_back(small_sphere);
+    Mesh bad = corners(make_random_soup(3, 7));
     bad.vertices[0].x() = std::numeric_limits<double>::quiet_NaN();  // a loose primitive
     scene.objects.push_back(bad);
     const SceneBvh bvh = build_scene_bvh(scene);
+    ASSERT_EQ(bvh.float_packets.empty(), !float_corners) << "trial " << trial;
 
     std::vector<Ray> rays;
     std::vector<std::pair<double, double>> ranges;
@@ -352,63 +360,72 @@ TEST(Crossings, BvhListsWhatTheExhaustiveLoopLists) {
 // single-ray count, for all objects and for one, with every kind of range and rays the
 // float walk cannot vouch for; a sample of rays also against the exhaustive loop.
 TEST(Crossings, BatchCountsOfABigTreeAreTheSingleRayCounts) {
-  Scene scene;
-  scene.objects.push_back(Plane{{0, 0, 0.2}, Vector3d(0.1, 0.2, 1).normalized()});
-  const Mesh ball = make_icosphere({0, 0, 0}, 1, 6);
-  scene.objects.push_back(ball);
-  scene.objects.push_back(make_random_soup(2000, 5));
-  scene.objects.push_back(Sphere{{0.2, 0.1, 0.3}, 0.4});
-  Mesh bad = make_random_soup(3, 7);
-  bad.vertices[0].x() = std::numeric_limits<double>::quiet_NaN();  // a loose primitive
-  scene.objects.push_back(bad);
-  const SceneBvh bvh = build_scene_bvh(scene);
-  ASSERT_GT(bvh_memory_bytes(bvh), std::size_t{2} << 20);  // big enough for interleaved walks
-  std::mt19937_64 random(29);
-  std::uniform_real_distribution<double> unit(0, 1), sym(-1.5, 1.5);
-  std::vector<Ray> rays;
-  std::vector<double> t_min, t_max;
-  for (int k = 0; k < 5000; ++k) {
-    const Vector3d origin(sym(random), sym(random), sym(random));
-    Vector3d direction(sym(random), sym(random), sym(random));
-    if (k % 3 == 0) direction = ball.vertices[k % ball.vertices.size()] - origin;  // at a vertex
-    rays.push_back({origin, direction});
-    const double low = k % 2 ? 0 : unit(random);
-    t_min.push_back(low);
-    t_max.push_back(k % 4 ? infinity : low + 2 * unit(random));
-  }
-  t_min[10] = 2, t_max[10] = 1;                                   // an empty range
-  t_min[11] = std::numeric_limits<double>::quiet_NaN();           // no range at all
-  rays.push_back({{1e30, 0, 0}, {-1, 0.1, 0.2}});                 // too far for the float walk
-  rays.push_back({{0.1, 0.1, 2}, {0, 0, -1e-200}});              // a direction too short for it
-  for (int k = 0; k < 2; ++k) t_min.push_back(0), t_max.push_back(infinity);
-  for (const auto kernel : available_kernels()) {
-    detail::limit_traversal_kernel(kernel);
-    for (const int only_object : {-1, 1, 2, 4}) {
-      std::vector<std::int32_t> batch(rays.size(), -7);
-      constexpr std::size_t chunk = 300;  // several chunks, the last one short
-      tbb::parallel_for(std::size_t{0}, (rays.size() + chunk - 1) / chunk, [&](std::size_t c) {
-        const std::size_t first = c * chunk, size = std::min(chunk, rays.size() - first);
-        count_crossings(bvh, std::span(rays).subspan(first, size), std::span(t_min).subspan(first, size),
-                        std::span(t_max).subspan(first, size), only_object, batch.data() + first);
-      });
-      int differ = 0, total = 0;
-      for (std::size_t k = 0; k < rays.size(); ++k) {
-        const std::int32_t single = only_object < 0 ? count_crossings(bvh, rays[k], t_min[k], t_max[k])
-                                                    : count_object_crossings(bvh, rays[k], t_min[k], t_max[k], only_object);
-        differ += batch[k] != single;
-        total += single;
-      }
-      EXPECT_EQ(differ, 0) << "object " << only_object << ", kernel " << static_cast<int>(kernel);
-      EXPECT_GT(total, only_object == 4 ? 0 : 500);
-      EXPECT_EQ(batch[10], 0);
-      EXPECT_EQ(batch[11], 0);
-      if (only_object < 0) {
-        for (std::size_t k = 0; k < rays.size(); k += 25)
-          EXPECT_EQ(batch[k], count_crossings(scene, rays[k], t_min[k], t_max[k])) << "ray " << k;
+  // Double corners, then float corners (a triangle for the sphere): both packet forms.
+  for (const bool float_corners : {false, true}) {
+    const auto corners = [&](Mesh mesh) { return float_corners ? testing::with_float_corners(std::move(mesh)) : mesh; };
+    Scene scene;
+    scene.objects.push_back(Plane{{0, 0, 0.2}, Vector3d(0.1, 0.2, 1).normalized()});
+    const Mesh ball = corners(make_icosphere({0, 0, 0}, 1, 6));
+    scene.objects.push_back(ball);
+    scene.objects.push_back(corners(make_random_soup(2000, 5)));
+    if (float_corners)
+      scene.objects.push_back(Triangle{{Vector3d(0.25, 0.125, 0.25), Vector3d(-0.5, 0.25, 0.5), Vector3d(0, -0.5, 0.75)}});
+    else
+      scene.objects.push_back(Sphere{{0.2, 0.1, 0.3}, 0.4});
+    Mesh bad = corners(make_random_soup(3, 7));
+    bad.vertices[0].x() = std::numeric_limits<double>::quiet_NaN();  // a loose primitive
+    scene.objects.push_back(bad);
+    const SceneBvh bvh = build_scene_bvh(scene);
+    ASSERT_GT(bvh_memory_bytes(bvh), std::size_t{2} << 20);  // big enough for interleaved walks
+    ASSERT_EQ(bvh.float_packets.empty(), !float_corners);
+    std::mt19937_64 random(29);
+    std::uniform_real_distribution<double> unit(0, 1), sym(-1.5, 1.5);
+    std::vector<Ray> rays;
+    std::vector<double> t_min, t_max;
+    for (int k = 0; k < 5000; ++k) {
+      const Vector3d origin(sym(random), sym(random), sym(random));
+      Vector3d direction(sym(random), sym(random), sym(random));
+      if (k % 3 == 0) direction = ball.vertices[k % ball.vertices.size()] - origin;  // at a vertex
+      rays.push_back({origin, direction});
+      const double low = k % 2 ? 0 : unit(random);
+      t_min.push_back(low);
+      t_max.push_back(k % 4 ? infinity : low + 2 * unit(random));
+    }
+    t_min[10] = 2, t_max[10] = 1;                                   // an empty range
+    t_min[11] = std::numeric_limits<double>::quiet_NaN();           // no range at all
+    rays.push_back({{1e30, 0, 0}, {-1, 0.1, 0.2}});                 // too far for the float walk
+    rays.push_back({{0.1, 0.1, 2}, {0, 0, -1e-200}});              // a direction too short for it
+    for (int k = 0; k < 2; ++k) t_min.push_back(0), t_max.push_back(infinity);
+    for (const auto kernel : available_kernels()) {
+      detail::limit_traversal_kernel(kernel);
+      for (const int only_object : {-1, 1, 2, 4}) {
+        std::vector<std::int32_t> batch(rays.size(), -7);
+        constexpr std::size_t chunk = 300;  // several chunks, the last one short
+        tbb::parallel_for(std::size_t{0}, (rays.size() + chunk - 1) / chunk, [&](std::size_t c) {
+          const std::size_t first = c * chunk, size = std::min(chunk, rays.size() - first);
+          count_crossings(bvh, std::span(rays).subspan(first, size), std::span(t_min).subspan(first, size),
+                          std::span(t_max).subspan(first, size), only_object, batch.data() + first);
+        });
+        int differ = 0, total = 0;
+        for (std::size_t k = 0; k < rays.size(); ++k) {
+          const std::int32_t single = only_object < 0 ? count_crossings(bvh, rays[k], t_min[k], t_max[k])
+                                                      : count_object_crossings(bvh, rays[k], t_min[k], t_max[k], only_object);
+          differ += batch[k] != single;
+          total += single;
+        }
+        EXPECT_EQ(differ, 0) << "object " << only_object << ", kernel " << static_cast<int>(kernel)
+                             << (float_corners ? ", float corners" : "");
+        EXPECT_GT(total, only_object == 4 ? 0 : 500);
+        EXPECT_EQ(batch[10], 0);
+        EXPECT_EQ(batch[11], 0);
+        if (only_object < 0) {
+          for (std::size_t k = 0; k < rays.size(); k += 25)
+            EXPECT_EQ(batch[k], count_crossings(scene, rays[k], t_min[k], t_max[k])) << "ray " << k;
+        }
       }
     }
+    detail::limit_traversal_kernel(detail::TraversalKernel::avx512);
   }
-  detail::limit_traversal_kernel(detail::TraversalKernel::avx512);
 }
 
 // The crossing's t is intersect_triangle's, bit for bit, however the corners are listed.

@@ -24,6 +24,7 @@
 
 #include "bvh/bvh_traverse_kernel.h"
 #include "support/closed_shapes.h"
+#include "support/test_support.h"
 #include "raycast/bvh.h"
 #include "raycast/cast_rays.h"
 #include "raycast/crossings.h"
@@ -73,6 +74,18 @@ Scene mixed_scene() {
   return scene;
 }
 
+// The mixed scene with float corners and a triangle for the sphere: a tree of float packets.
+Scene float_mixed_scene() {
+  Scene scene = mixed_scene();
+  scene.objects[1] = Triangle{{Vector3d(0.5, 0.5, 0.25), Vector3d(0.75, 0.5, 0.5), Vector3d(0.5, 0.75, 0.625)}};
+  for (Object& object : scene.objects) {
+    if (auto* mesh = std::get_if<Mesh>(&object)) *mesh = testing::with_float_corners(*mesh);
+    if (auto* single = std::get_if<Triangle>(&object))
+      for (Vector3d& corner : single->corners) corner = testing::float_point(corner);
+  }
+  return scene;
+}
+
 // Random rays into the mixed scene, a third aimed at mesh vertices, with random ranges.
 RayArrays mixed_rays(const Scene& scene, int count, std::uint64_t seed) {
   std::mt19937_64 random(seed);
@@ -99,11 +112,17 @@ std::optional<PreliminaryHit> to_preliminary(const std::optional<Hit>& hit) {
 // scene and on one whose tree is big enough for interleaved walks (more than 2 MiB),
 // under the generic kernel (every lane alone) and AVX2 (four lanes side by side).
 TEST(Occluded, IsFirstHitWithinRange) {
-  for (const bool big : {false, true}) {
-    Scene scene = mixed_scene();
-    if (big) scene.objects.push_back(make_icosphere({0.1, -0.2, 0.1}, 0.9, 6));
+  // Small, big, and big with float corners.
+  for (const int form : {0, 1, 2}) {
+    const bool big = form > 0, float_corners = form == 2;
+    Scene scene = float_corners ? float_mixed_scene() : mixed_scene();
+    if (big) {
+      const Mesh ball = make_icosphere({0.1, -0.2, 0.1}, 0.9, 6);
+      scene.objects.push_back(float_corners ? testing::with_float_corners(ball) : ball);
+    }
     const SceneBvh bvh = build_scene_bvh(scene);
     ASSERT_EQ(bvh_memory_bytes(bvh) > (std::size_t{2} << 20), big);
+    ASSERT_EQ(bvh.float_packets.empty(), !float_corners);
     RayArrays rays = mixed_rays(scene, 6000, 4);
     // Copies of the first 2000 rays whose t_max is their first hit's t, and just below it.
     for (std::size_t k = 0; k < 2000; ++k) {
@@ -145,7 +164,8 @@ TEST(Occluded, IsFirstHitWithinRange) {
       occluded(bvh, batch, out.data());
       int wrong = 0;
       for (std::size_t k = 0; k < batch.count; ++k) wrong += out[k] != expected[k];
-      EXPECT_EQ(wrong, 0) << "of " << batch.count << (big ? ", big tree" : "") << ", kernel " << static_cast<int>(kernel);
+      EXPECT_EQ(wrong, 0) << "of " << batch.count << (big ? ", big tree" : "") << (float_corners ? ", float corners" : "")
+                          << ", kernel " << static_cast<int>(kernel);
     }
     detail::limit_traversal_kernel(detail::TraversalKernel::avx512);
   }

@@ -20,6 +20,22 @@ extern char** environ;
 
 namespace raycast::testing {
 
+Mesh with_float_corners(Mesh mesh) {
+  for (Eigen::Vector3d& vertex : mesh.vertices) vertex = float_point(vertex);
+  return mesh;
+}
+
+Eigen::Vector3d float_point(const Eigen::Vector3d& x) {
+  // Through a volatile float: GCC 12's SLP vectoriser folds paired double -> float ->
+  // double round trips away (x.cast<float>().cast<double>() leaves x and y unrounded).
+  Eigen::Vector3d rounded;
+  for (int k = 0; k < 3; ++k) {
+    volatile float f = static_cast<float>(x[k]);
+    rounded[k] = f;
+  }
+  return rounded;
+}
+
 bool same_hit(const std::optional<Hit>& x, const std::optional<Hit>& y) {
   const auto bits = [](double v) { return std::bit_cast<std::uint64_t>(v); };
   if (x.has_value() != y.has_value()) return false;

@@ -7,12 +7,20 @@
 #include <vector>
 
 #include "raycast/hit.h"
+#include "raycast/mesh.h"
 #include "raycast/render.h"
 
 namespace raycast::testing {
 
 // The same hit or miss: object and triangle, and t and every normal component bit for bit.
 bool same_hit(const std::optional<Hit>& x, const std::optional<Hit>& y);
+
+// The mesh with every vertex coordinate rounded to the nearest float: a mesh whose
+// tree holds float corners (BvhFloatPacket), as meshes read from STL do.
+Mesh with_float_corners(Mesh mesh);
+
+// The point with each coordinate rounded to the nearest float.
+Eigen::Vector3d float_point(const Eigen::Vector3d& x);
 
 // ../shared/seed-scenes beside the project (or under $RAYCAST_SHARED_DIR), or nothing when absent.
 std::optional<std::filesystem::path> seed_scenes_folder();
