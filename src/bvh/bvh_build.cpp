@@ -51,13 +51,12 @@ bool is_float_value(double x) {
   return exponent <= 127 && lowest_bit >= std::max(exponent - 23, -149);
 }
 
-// Whether the tree's packets can hold their corners as floats: no sphere (whose centre
-// and radius the packet keeps in double) and every triangle corner a float value, as
-// in meshes read from STL, PLY or float32 arrays. (Every mesh vertex is checked, used
-// or not: one pass, no lookups.)
+// Whether the tree's packets can hold their corners as floats: every triangle corner a
+// float value, as in meshes read from STL, PLY or float32 arrays (spheres keep their
+// doubles as bits: put_sphere). (Every mesh vertex is checked, used or not: one pass,
+// no lookups.)
 bool corners_are_floats(const Scene& scene) {
   for (const Object& object : scene.objects) {
-    if (std::holds_alternative<Sphere>(object)) return false;
     const auto floats = [](const Eigen::Vector3d& v) { return is_float_value(v[0]) && is_float_value(v[1]) && is_float_value(v[2]); };
     if (const auto* mesh = std::get_if<Mesh>(&object)) {
       if (!std::all_of(mesh->vertices.begin(), mesh->vertices.end(), floats)) return false;

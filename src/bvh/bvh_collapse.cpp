@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "bvh_build_parts.h"
+#include "bvh_leaf.h"
 
 namespace raycast::detail {
 
@@ -81,10 +82,19 @@ std::vector<BvhNode> collapse(const BuildNode* binary, int& max_depth,
   return wide;
 }
 
-// Writes one primitive into a packet lane (a float packet only gets float values: the build checked).
+// Writes one primitive into a packet lane (a float packet only gets triangles of float
+// values, which the build checked, and spheres, whose doubles it keeps as bits).
 template <typename Packet>
 void set_lane(Packet& packet, int lane, const BvhPrimitive& p) {
   using Corner = std::remove_cvref_t<decltype(packet.a[0][0])>;
+  if constexpr (std::is_same_v<Packet, BvhFloatPacket>) {
+    if (p.triangle == sphere_marker) {
+      put_sphere(packet, lane, p);
+      packet.object[lane] = p.object;
+      packet.triangle[lane] = p.triangle;
+      return;
+    }
+  }
   for (int axis = 0; axis < 3; ++axis) {
     packet.a[axis][lane] = static_cast<Corner>(p.a[axis]);
     packet.b[axis][lane] = static_cast<Corner>(p.b[axis]);

@@ -15,6 +15,7 @@
 #include <cstdint>
 #include <limits>
 #include <optional>
+#include <type_traits>
 #include <utility>
 
 #include "raycast/bvh.h"
@@ -154,9 +155,42 @@ inline double leaf_primitive_t(const BvhPrimitive& p, const Ray& ray, const Tria
   return leaf_triangle_t(p.a, p.b, p.c, r);
 }
 
+// A sphere in a float packet's lane: its centre and radius, which a float cannot hold,
+// are kept bit for bit, each double's two halves in two of the lane's nine float slots
+// (the lane's triangle test reads them as floats too; its answer is never used).
+template <typename FloatPacket>  // BvhFloatPacket, const or not
+inline auto sphere_slots(FloatPacket& packet, int lane) {
+  return std::array{&packet.a[0][lane], &packet.a[1][lane], &packet.a[2][lane], &packet.b[0][lane],
+                    &packet.b[1][lane], &packet.b[2][lane], &packet.c[0][lane], &packet.c[1][lane]};
+}
+inline void put_sphere(BvhFloatPacket& packet, int lane, const BvhPrimitive& sphere) {
+  const double values[4] = {sphere.a[0], sphere.a[1], sphere.a[2], sphere.b[0]};
+  const auto slots = sphere_slots(packet, lane);
+  for (int k = 0; k < 4; ++k) {
+    const auto bits = std::bit_cast<std::uint64_t>(values[k]);
+    *slots[2 * k] = std::bit_cast<float>(static_cast<std::uint32_t>(bits));
+    *slots[2 * k + 1] = std::bit_cast<float>(static_cast<std::uint32_t>(bits >> 32));
+  }
+}
+inline BvhPrimitive sphere_in_lane(const BvhFloatPacket& packet, int lane) {
+  const auto slots = sphere_slots(packet, lane);
+  double values[4];
+  for (int k = 0; k < 4; ++k)
+    values[k] = std::bit_cast<double>(std::uint64_t{std::bit_cast<std::uint32_t>(*slots[2 * k])} |
+                                      std::uint64_t{std::bit_cast<std::uint32_t>(*slots[2 * k + 1])} << 32);
+  BvhPrimitive p{};
+  for (int axis = 0; axis < 3; ++axis) p.a[axis] = values[axis];
+  p.b[0] = values[3];
+  p.object = packet.object[lane];
+  p.triangle = sphere_marker;
+  return p;
+}
+
 // One lane of a packet (of either corner type) as a primitive.
 template <typename Packet>
 inline BvhPrimitive packet_lane(const Packet& packet, int lane) {
+  if constexpr (std::is_same_v<Packet, BvhFloatPacket>)
+    if (packet.triangle[lane] == sphere_marker) return sphere_in_lane(packet, lane);
   BvhPrimitive p;
   for (int axis = 0; axis < 3; ++axis) {
     p.a[axis] = packet.a[axis][lane];

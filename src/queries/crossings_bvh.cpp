@@ -66,10 +66,8 @@ void for_each_leaf_crossing(const Packet* first, std::uint32_t count, const Ray&
       const std::int32_t object = packet.object[lane];
       if (object < 0 || (only_object >= 0 && object != only_object)) continue;  // an unused lane, or another object
       if (!(candidates >> lane & 1) && packet.triangle[lane] != sphere_marker) continue;  // no crossing
-      const double a[3] = {packet.a[0][lane], packet.a[1][lane], packet.a[2][lane]};
-      const double b[3] = {packet.b[0][lane], packet.b[1][lane], packet.b[2][lane]};
-      const double c[3] = {packet.c[0][lane], packet.c[1][lane], packet.c[2][lane]};
-      cross_primitive(a, b, c, object, packet.triangle[lane], ray, crossing_ray, t_min, t_max, emit);
+      const BvhPrimitive p = detail::packet_lane(packet, lane);
+      cross_primitive(p.a, p.b, p.c, object, p.triangle, ray, crossing_ray, t_min, t_max, emit);
     }
   }
 }

@@ -481,9 +481,9 @@ void expect_same_hits_on_mesh(const Mesh& mesh, const std::string& name) {
       name + " from outside");
   EXPECT_GT(inside, 500) << name;
   EXPECT_GT(outside, 500) << name;
-  // The same mesh with float corners and no sphere: a tree of float packets.
+  // The same mesh with float corners: a tree of float packets (the sphere's doubles as bits).
   const Mesh rounded = testing::with_float_corners(mesh);
-  const Scene float_scene = scene_of({rounded, Plane{{0, 0, -1.5}, {0, 0, 1}}});
+  const Scene float_scene = scene_of({rounded, Plane{{0, 0, -1.5}, {0, 0, 1}}, Sphere{{0.3, 0.2, 0.1}, 0.3}});
   const SceneBvh float_bvh = build_scene_bvh(float_scene);
   ASSERT_FALSE(float_bvh.float_packets.empty()) << name;
   EXPECT_TRUE(float_bvh.packets.empty()) << name;
@@ -494,14 +494,14 @@ void expect_same_hits_on_mesh(const Mesh& mesh, const std::string& name) {
   EXPECT_GT(float_inside, 500) << name;
 }
 
-// A tree holds float corners exactly when every corner is a float and there is no sphere
-// (whose centre and radius stay double), and then answers as the double tree of the same
-// scene does: the same hits, t bits and normals (from the packets' listed corners).
+// A tree holds float corners exactly when every triangle corner is a float (a sphere's
+// doubles are kept as bits), and then answers as the double tree of the same scene
+// does: the same hits, t bits and normals (from the packets' listed corners).
 TEST(Bvh, FloatCornersWhereEveryCornerIsAFloat) {
   const Mesh knot = testing::with_float_corners(make_torus_knot(2, 3, 1, 0.25, 300, 16));
   const Plane floor{{0, 0, -1.5}, {0, 0, 1}};
   const Triangle single{{Vector3d(0.5, 0.25, 0.125), Vector3d(-1, 0, 2), Vector3d(0, 1.5, -0.75)}};
-  const Scene scene = scene_of({knot, floor, single});
+  const Scene scene = scene_of({knot, floor, single, Sphere{{0.3, 0.2, 0.1}, 0.3}, Sphere{{-0.7, 0.1, 0.2}, 0.1}});
   const SceneBvh float_bvh = build_scene_bvh(scene);
   EXPECT_FALSE(float_bvh.float_packets.empty());
   EXPECT_TRUE(float_bvh.packets.empty());
@@ -511,14 +511,14 @@ TEST(Bvh, FloatCornersWhereEveryCornerIsAFloat) {
   EXPECT_TRUE(double_bvh.float_packets.empty());
   EXPECT_EQ(double_bvh.packets.size(), float_bvh.float_packets.size());
   EXPECT_LT(bvh_memory_bytes(float_bvh), bvh_memory_bytes(double_bvh) * 7 / 10);  // packets 176 B, not 320
-  // One corner that is not a float, or a sphere anywhere, and the tree keeps double corners.
+  // One corner that is not a float, and the tree keeps double corners.
   Triangle off = single;
   off.corners[1].x() = 0.1;
   EXPECT_TRUE(build_scene_bvh(scene_of({knot, off})).float_packets.empty());
   Mesh off_mesh = knot;
   off_mesh.vertices.back().z() += 0x1p-40;
   EXPECT_TRUE(build_scene_bvh(scene_of({off_mesh})).float_packets.empty());
-  EXPECT_TRUE(build_scene_bvh(scene_of({knot, Sphere{{0, 0, 0}, 0.5}})).float_packets.empty());
+  EXPECT_FALSE(build_scene_bvh(scene_of({knot, Sphere{{0, 0, 0}, 0.1 + 0x1p-30}})).float_packets.empty());
   // Coordinates at the edges of float's precision and range (a float value or not).
   const std::pair<double, bool> edges[] = {
       {1 + 0x1p-23, true},  {1 + 0x1p-24, false}, {3 * 0x1p-149, true}, {0x1p-150, false},
@@ -738,14 +738,15 @@ TEST(Bvh, BatchFormWithOwnOriginsAndMinT) {
                                       Plane{{0, -1, 0}, {0.6, 0.8, 0}}, floor};
   bool interleaved = false;
   // A small tree, one big enough for interleaved walks, and planes alone (no tree).
-  // (The last height field has float corners and no sphere: a big tree of float packets.)
+  // (The last height field has float corners: a big tree of float packets.)
   const Mesh float_field = testing::with_float_corners(make_height_field(150, 5));
-  for (const Mesh& mesh : {make_torus_knot(2, 3, 1, 0.3, 300, 16), make_height_field(150, 5), Mesh{}, float_field}) {
+  const Mesh meshes[] = {make_torus_knot(2, 3, 1, 0.3, 300, 16), make_height_field(150, 5), Mesh{}, float_field};
+  for (const Mesh& mesh : meshes) {
     std::vector<Object> objects = planes;
-    const bool float_corners = &mesh == &float_field;
+    const bool float_corners = &mesh == &meshes[3];
     if (!mesh.triangles.empty()) {
       objects.insert(objects.begin() + 1, mesh);
-      if (!float_corners) objects.push_back(Sphere{{0.5, 0.5, 0.5}, 0.3});
+      objects.push_back(Sphere{{0.5, 0.5, 0.5}, 0.3});
     }
     const Scene scene = scene_of(objects);
     const SceneBvh bvh = build_scene_bvh(scene);

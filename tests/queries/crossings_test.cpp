@@ -295,20 +295,18 @@ TEST(Crossings, BvhListsWhatTheExhaustiveLoopLists) {
   std::mt19937_64 random(11);
   std::uniform_real_distribution<double> unit(0, 1), sym(-1, 1);
   for (int trial = 0; trial < 6; ++trial) {
-    // Odd trials: every corner a float and no spheres, so the tree holds float packets.
+    // Odd trials: every triangle corner a float, so the tree holds float packets.
     const bool float_corners = trial % 2 == 1;
     const auto corners = [&](Mesh mesh) { return float_corners ? testing::with_float_corners(std::move(mesh)) : mesh; };
-    const Sphere sphere{{0.5, 0.5, 0.5}, 0.2}, small_sphere{{0.8, 0.2, 0.7}, 1e-3};
-    const Triangle small_triangle{{Vector3d(0.5, 0.5, 0.25), Vector3d(0.75, 0.5, 0.5), Vector3d(0.5, 0.75, 0.625)}};
     Scene scene;
     scene.objects.push_back(corners(make_random_soup(300, 100 + trial)));
-    scene.objects.push_back(float_corners ? Object{small_triangle} : Object{sphere});
+    scene.objects.push_back(Sphere{{0.5, 0.5, 0.5}, 0.2});
     scene.objects.push_back(Plane{{0, 0, 0.3}, Vector3d(0.1, 0.2, 1).normalized()});
     scene.objects.push_back(Triangle{{Vector3d(0, 0, 0), Vector3d(1, 0, float_corners ? 0.25 : 0.2),
                                       Vector3d(0, 1, float_corners ? 0.375 : 0.4)}});
     Mesh ball = corners(make_icosphere({0.3, 0.6, 0.4}, 0.25, 2));
     scene.objects.push_back(ball);
-    if (!float_corners) scene.objects.push_back(small_sphere);
+    scene.objects.push_back(Sphere{{0.8, 0.2, 0.7}, 1e-3});
     Mesh bad = corners(make_random_soup(3, 7));
     bad.vertices[0].x() = std::numeric_limits<double>::quiet_NaN();  // a loose primitive
     scene.objects.push_back(bad);
@@ -360,7 +358,7 @@ TEST(Crossings, BvhListsWhatTheExhaustiveLoopLists) {
 // single-ray count, for all objects and for one, with every kind of range and rays the
 // float walk cannot vouch for; a sample of rays also against the exhaustive loop.
 TEST(Crossings, BatchCountsOfABigTreeAreTheSingleRayCounts) {
-  // Double corners, then float corners (a triangle for the sphere): both packet forms.
+  // Double corners, then float corners: both packet forms.
   for (const bool float_corners : {false, true}) {
     const auto corners = [&](Mesh mesh) { return float_corners ? testing::with_float_corners(std::move(mesh)) : mesh; };
     Scene scene;
@@ -368,10 +366,7 @@ TEST(Crossings, BatchCountsOfABigTreeAreTheSingleRayCounts) {
     const Mesh ball = corners(make_icosphere({0, 0, 0}, 1, 6));
     scene.objects.push_back(ball);
     scene.objects.push_back(corners(make_random_soup(2000, 5)));
-    if (float_corners)
-      scene.objects.push_back(Triangle{{Vector3d(0.25, 0.125, 0.25), Vector3d(-0.5, 0.25, 0.5), Vector3d(0, -0.5, 0.75)}});
-    else
-      scene.objects.push_back(Sphere{{0.2, 0.1, 0.3}, 0.4});
+    scene.objects.push_back(Sphere{{0.2, 0.1, 0.3}, 0.4});
     Mesh bad = corners(make_random_soup(3, 7));
     bad.vertices[0].x() = std::numeric_limits<double>::quiet_NaN();  // a loose primitive
     scene.objects.push_back(bad);

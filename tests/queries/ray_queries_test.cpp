@@ -74,10 +74,9 @@ Scene mixed_scene() {
   return scene;
 }
 
-// The mixed scene with float corners and a triangle for the sphere: a tree of float packets.
+// The mixed scene with float corners: a tree of float packets (the sphere's doubles as bits).
 Scene float_mixed_scene() {
   Scene scene = mixed_scene();
-  scene.objects[1] = Triangle{{Vector3d(0.5, 0.5, 0.25), Vector3d(0.75, 0.5, 0.5), Vector3d(0.5, 0.75, 0.625)}};
   for (Object& object : scene.objects) {
     if (auto* mesh = std::get_if<Mesh>(&object)) *mesh = testing::with_float_corners(*mesh);
     if (auto* single = std::get_if<Triangle>(&object))
