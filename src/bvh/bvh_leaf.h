@@ -172,7 +172,8 @@ inline void put_sphere(BvhFloatPacket& packet, int lane, const BvhPrimitive& sph
     *slots[2 * k + 1] = std::bit_cast<float>(static_cast<std::uint32_t>(bits >> 32));
   }
 }
-inline BvhPrimitive sphere_in_lane(const BvhFloatPacket& packet, int lane) {
+// (Out of line: rare, and kept out of the leaf tests' hot code.)
+[[gnu::noinline, gnu::cold]] inline BvhPrimitive sphere_in_lane(const BvhFloatPacket& packet, int lane) {
   const auto slots = sphere_slots(packet, lane);
   double values[4];
   for (int k = 0; k < 4; ++k)
