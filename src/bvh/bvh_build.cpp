@@ -31,8 +31,8 @@ bool all_finite_centre(const Sphere& sphere) {
   return std::isfinite(sphere.center[0]) && std::isfinite(sphere.center[1]) && std::isfinite(sphere.center[2]);
 }
 
-// Whether build_scene_bvh may store float corners (allow_float_corners).
-std::atomic<bool> float_corners_allowed{true};
+// When build_scene_bvh stores float corners (set_float_corners).
+std::atomic<FloatCorners> float_corners_policy{FloatCorners::big_trees};
 
 // Whether x is a float value (or not finite: such primitives are never in packets),
 // from its bits: a multiple of the float spacing at its exponent, within float's range.
@@ -186,7 +186,10 @@ SceneBvh build_scene_bvh(const Scene& scene) {
 
   std::size_t packet_count = 0;
   for (const LeafRecord& leaf : leaves) packet_count += static_cast<std::size_t>(packet_cost(leaf.ref_count));
-  if (float_corners_allowed.load(std::memory_order_relaxed) && corners_are_floats(scene))
+  const FloatCorners policy = float_corners_policy.load(std::memory_order_relaxed);
+  const bool big = packet_count * sizeof(BvhPacket) > (std::size_t{2} << 20);  // as walks_wait_for_memory
+  const bool wanted = policy == FloatCorners::whenever_exact || (policy == FloatCorners::big_trees && big);
+  if (wanted && corners_are_floats(scene))
     fill_packets(scene, leaves, ids, packet_count, bvh.float_packets, bvh);
   else
     fill_packets(scene, leaves, ids, packet_count, bvh.packets, bvh);
@@ -200,6 +203,6 @@ std::size_t bvh_memory_bytes(const SceneBvh& bvh) {
          bvh.planes.capacity() * sizeof(BvhPlane) + bvh.loose.capacity() * sizeof(BvhPrimitive);
 }
 
-void detail::allow_float_corners(bool allowed) { float_corners_allowed = allowed; }
+void detail::set_float_corners(FloatCorners policy) { float_corners_policy = policy; }
 
 }  // namespace raycast

@@ -382,10 +382,14 @@ void limit_traversal_kernel(TraversalKernel kernel);
 // The kernel the fast path runs now: the best the CPU offers within the limit.
 TraversalKernel active_traversal_kernel();
 
-// Whether build_scene_bvh may store float corners (BvhFloatPacket) where every corner
-// is a float (the default), or must store double corners (false: for tests, which
-// check that both forms give the same answers).
-void allow_float_corners(bool allowed);
+// When build_scene_bvh stores float corners (BvhFloatPacket) for a scene whose every
+// triangle corner is a float: when its double packets would not fit in a core's L2
+// cache (big_trees, the default: there the walks wait for memory, and half the bytes
+// pays; below it the widening costs 3-4% of the arbitrary-ray walk), whenever it can
+// (whenever_exact), or never. The answers are the same either way; tests set the other
+// policies to check that.
+enum class FloatCorners { big_trees, whenever_exact, never };
+void set_float_corners(FloatCorners policy);
 
 // Whether that kernel is a SIMD one, whose AVX2 packet tests the queries' leaves use too.
 inline bool simd_kernel_active() {

@@ -481,7 +481,9 @@ void expect_same_hits_on_mesh(const Mesh& mesh, const std::string& name) {
       name + " from outside");
   EXPECT_GT(inside, 500) << name;
   EXPECT_GT(outside, 500) << name;
-  // The same mesh with float corners: a tree of float packets (the sphere's doubles as bits).
+  // The same mesh with float corners: a tree of float packets (the sphere's doubles as
+  // bits), small as it is.
+  const testing::FloatCornersWheneverExact whenever_exact;
   const Mesh rounded = testing::with_float_corners(mesh);
   const Scene float_scene = scene_of({rounded, Plane{{0, 0, -1.5}, {0, 0, 1}}, Sphere{{0.3, 0.2, 0.1}, 0.3}});
   const SceneBvh float_bvh = build_scene_bvh(float_scene);
@@ -495,9 +497,20 @@ void expect_same_hits_on_mesh(const Mesh& mesh, const std::string& name) {
 }
 
 // A tree holds float corners exactly when every triangle corner is a float (a sphere's
-// doubles are kept as bits), and then answers as the double tree of the same scene
-// does: the same hits, t bits and normals (from the packets' listed corners).
+// doubles are kept as bits) and, by default, its double packets would exceed 2 MiB; and
+// then answers as the double tree of the same scene does: the same hits, t bits and
+// normals (from the packets' listed corners).
 TEST(Bvh, FloatCornersWhereEveryCornerIsAFloat) {
+  {
+    // The default: only a big tree.
+    const Mesh small = testing::with_float_corners(make_height_field(40, 5));
+    const Mesh big = testing::with_float_corners(make_height_field(150, 5));
+    const SceneBvh small_bvh = build_scene_bvh(scene_of({small})), big_bvh = build_scene_bvh(scene_of({big}));
+    EXPECT_TRUE(small_bvh.float_packets.empty());
+    EXPECT_FALSE(big_bvh.float_packets.empty());
+    EXPECT_GT(big_bvh.float_packets.size() * sizeof(BvhPacket), std::size_t{2} << 20);
+  }
+  const testing::FloatCornersWheneverExact whenever_exact;
   const Mesh knot = testing::with_float_corners(make_torus_knot(2, 3, 1, 0.25, 300, 16));
   const Plane floor{{0, 0, -1.5}, {0, 0, 1}};
   const Triangle single{{Vector3d(0.5, 0.25, 0.125), Vector3d(-1, 0, 2), Vector3d(0, 1.5, -0.75)}};
@@ -505,9 +518,9 @@ TEST(Bvh, FloatCornersWhereEveryCornerIsAFloat) {
   const SceneBvh float_bvh = build_scene_bvh(scene);
   EXPECT_FALSE(float_bvh.float_packets.empty());
   EXPECT_TRUE(float_bvh.packets.empty());
-  detail::allow_float_corners(false);
+  detail::set_float_corners(detail::FloatCorners::never);
   const SceneBvh double_bvh = build_scene_bvh(scene);
-  detail::allow_float_corners(true);
+  detail::set_float_corners(detail::FloatCorners::whenever_exact);
   EXPECT_TRUE(double_bvh.float_packets.empty());
   EXPECT_EQ(double_bvh.packets.size(), float_bvh.float_packets.size());
   EXPECT_LT(bvh_memory_bytes(float_bvh), bvh_memory_bytes(double_bvh) * 7 / 10);  // packets 176 B, not 320

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <optional>
 #include <numbers>
 #include <random>
 #include <span>
@@ -295,8 +296,10 @@ TEST(Crossings, BvhListsWhatTheExhaustiveLoopLists) {
   std::mt19937_64 random(11);
   std::uniform_real_distribution<double> unit(0, 1), sym(-1, 1);
   for (int trial = 0; trial < 6; ++trial) {
-    // Odd trials: every triangle corner a float, so the tree holds float packets.
+    // Odd trials: every triangle corner a float, so the tree holds float packets (small as it is).
     const bool float_corners = trial % 2 == 1;
+    std::optional<testing::FloatCornersWheneverExact> whenever_exact;
+    if (float_corners) whenever_exact.emplace();
     const auto corners = [&](Mesh mesh) { return float_corners ? testing::with_float_corners(std::move(mesh)) : mesh; };
     Scene scene;
     scene.objects.push_back(corners(make_random_soup(300, 100 + trial)));

@@ -14,6 +14,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "bvh/bvh_traverse_kernel.h"
 #include "raycast/image_read.h"
 
 extern char** environ;
@@ -24,6 +25,9 @@ Mesh with_float_corners(Mesh mesh) {
   for (Eigen::Vector3d& vertex : mesh.vertices) vertex = float_point(vertex);
   return mesh;
 }
+
+FloatCornersWheneverExact::FloatCornersWheneverExact() { detail::set_float_corners(detail::FloatCorners::whenever_exact); }
+FloatCornersWheneverExact::~FloatCornersWheneverExact() { detail::set_float_corners(detail::FloatCorners::big_trees); }
 
 Eigen::Vector3d float_point(const Eigen::Vector3d& x) {
   // Through a volatile float: GCC 12's SLP vectoriser folds paired double -> float ->

@@ -22,6 +22,17 @@ Mesh with_float_corners(Mesh mesh);
 // The point with each coordinate rounded to the nearest float.
 Eigen::Vector3d float_point(const Eigen::Vector3d& x);
 
+// While one of these lives, build_scene_bvh stores float corners whenever every corner is
+// a float, small trees too (by default only trees above 2 MiB get them), so that tests of
+// small scenes reach the float packets.
+class FloatCornersWheneverExact {
+ public:
+  FloatCornersWheneverExact();
+  ~FloatCornersWheneverExact();
+  FloatCornersWheneverExact(const FloatCornersWheneverExact&) = delete;
+  FloatCornersWheneverExact& operator=(const FloatCornersWheneverExact&) = delete;
+};
+
 // ../shared/seed-scenes beside the project (or under $RAYCAST_SHARED_DIR), or nothing when absent.
 std::optional<std::filesystem::path> seed_scenes_folder();
 
