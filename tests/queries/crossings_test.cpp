@@ -7,8 +7,8 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
-#include <optional>
 #include <numbers>
+#include <optional>
 #include <random>
 #include <span>
 #include <string>
