@@ -56,9 +56,9 @@ inline constexpr int bvh_packet_width = 4;
 // A triangle's corners are stored in canonical_corner_order (triangle.h), the
 // order the exact test reads them in; SceneBvh::corner_orders gives the listed order back.
 // Unused lanes hold a triangle with three equal corners, which no ray hits.
-// Corner is double, or float where every corner of the tree is a float value
-// (BvhFloatPacket): float to double is exact, so the tests read the same doubles
-// from half the memory.
+// Corner is double, or float in a big tree whose every triangle corner is a float
+// value (BvhFloatPacket): float to double is exact, so the tests read the same
+// doubles from half the memory.
 template <typename Corner>
 struct alignas(4 * sizeof(Corner)) BasicBvhPacket {
   Corner a[3][bvh_packet_width], b[3][bvh_packet_width], c[3][bvh_packet_width];  // [axis][lane]
@@ -107,9 +107,10 @@ struct DefaultInitAllocator : std::allocator<T> {
 struct SceneBvh {
   std::vector<BvhNode> nodes;             // nodes[0] is the root; empty when nothing is bounded
   // The tree's primitives, in leaf order, in one of two forms: float_packets when every
-  // boxed primitive is a triangle whose corners are floats (meshes read from STL, PLY or
-  // float32 arrays), else packets (double corners). The other is empty; with_packets
-  // hands the one in use to a walk.
+  // triangle corner is a float (meshes read from STL, PLY or float32 arrays; a sphere's
+  // doubles are kept as bits) and the double packets would exceed 2 MiB (a core's L2,
+  // where walks wait for memory), else packets (double corners). The other is empty;
+  // with_packets hands the one in use to a walk.
   std::vector<BvhPacket, DefaultInitAllocator<BvhPacket>> packets;
   std::vector<BvhFloatPacket, DefaultInitAllocator<BvhFloatPacket>> float_packets;
   std::vector<std::uint8_t, DefaultInitAllocator<std::uint8_t>> corner_orders;  // per lane (4 packet + lane): how its listed corners were reordered
