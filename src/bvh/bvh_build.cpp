@@ -187,7 +187,7 @@ SceneBvh build_scene_bvh(const Scene& scene) {
   std::size_t packet_count = 0;
   for (const LeafRecord& leaf : leaves) packet_count += static_cast<std::size_t>(packet_cost(leaf.ref_count));
   const FloatCorners policy = float_corners_policy.load(std::memory_order_relaxed);
-  const bool big = packet_count * sizeof(BvhPacket) > (std::size_t{2} << 20);  // as walks_wait_for_memory
+  const bool big = packet_count * sizeof(BvhPacket) > walk_cache_bytes;  // the double packets alone
   const bool wanted = policy == FloatCorners::whenever_exact || (policy == FloatCorners::big_trees && big);
   if (wanted && corners_are_floats(scene))
     fill_packets(scene, leaves, ids, packet_count, bvh.float_packets, bvh);

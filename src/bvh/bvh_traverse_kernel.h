@@ -158,8 +158,8 @@ inline void push_live_children(const BvhNode& current, unsigned mask, const floa
 
 // Ordered depth-first traversal. BoxTest(node, best_threshold, entries) returns the
 // bit mask of live children and writes their entry t; LeafTest(first, count) tests
-// a leaf's packets (of the tree's packet type, from packets). Live children are visited nearest first; a waiting child is
-// dropped when its entry exceeds the best hit.
+// a leaf's packets (of the tree's packet type, from packets). Live children are
+// visited nearest first; a waiting child is dropped when its entry exceeds the best hit.
 template <typename Packet, typename BoxTest, typename LeafTest>
 inline void traverse_with(const SceneBvh& bvh, const Packet* packets, Search& search, const BoxTest& box_test,
                           const LeafTest& leaf_test) {
@@ -314,10 +314,13 @@ unsigned packet_hits_within_avx2(const BvhPacket& packet, const Ray& ray, const 
 unsigned packet_hits_within_avx2(const BvhFloatPacket& packet, const Ray& ray, const TriangleRay& triangle_ray,
                                  double min_t, double max_t);
 
-// Whether the tree is bigger than a core's L2 cache (2 MiB on the machine measured),
-// where walks wait for memory and interleaving several rays' walks pays; below it
-// interleaving only adds work.
-inline bool walks_wait_for_memory(const SceneBvh& bvh) { return bvh_memory_bytes(bvh) > (std::size_t{2} << 20); }
+// A core's L2 cache on the machine measured: trees bigger than this wait for memory
+// (interleaved walks, float corners: build_scene_bvh).
+inline constexpr std::size_t walk_cache_bytes = std::size_t{2} << 20;
+
+// Whether the tree is bigger than that, where walks wait for memory and interleaving
+// several rays' walks pays; below it interleaving only adds work.
+inline bool walks_wait_for_memory(const SceneBvh& bvh) { return bvh_memory_bytes(bvh) > walk_cache_bytes; }
 
 // The most walks traverse_interleaved_avx2 has in flight at once.
 inline constexpr int interleaved_rays = 12;

@@ -21,14 +21,6 @@ extern char** environ;
 
 namespace raycast::testing {
 
-Mesh with_float_corners(Mesh mesh) {
-  for (Eigen::Vector3d& vertex : mesh.vertices) vertex = float_point(vertex);
-  return mesh;
-}
-
-FloatCornersWheneverExact::FloatCornersWheneverExact() { detail::set_float_corners(detail::FloatCorners::whenever_exact); }
-FloatCornersWheneverExact::~FloatCornersWheneverExact() { detail::set_float_corners(detail::FloatCorners::big_trees); }
-
 Eigen::Vector3d float_point(const Eigen::Vector3d& x) {
   // Through a volatile float: GCC 12's SLP vectoriser folds paired double -> float ->
   // double round trips away (x.cast<float>().cast<double>() leaves x and y unrounded).
@@ -39,6 +31,14 @@ Eigen::Vector3d float_point(const Eigen::Vector3d& x) {
   }
   return rounded;
 }
+
+Mesh with_float_corners(Mesh mesh) {
+  for (Eigen::Vector3d& vertex : mesh.vertices) vertex = float_point(vertex);
+  return mesh;
+}
+
+FloatCornersWheneverExact::FloatCornersWheneverExact() { detail::set_float_corners(detail::FloatCorners::whenever_exact); }
+FloatCornersWheneverExact::~FloatCornersWheneverExact() { detail::set_float_corners(detail::FloatCorners::big_trees); }
 
 bool same_hit(const std::optional<Hit>& x, const std::optional<Hit>& y) {
   const auto bits = [](double v) { return std::bit_cast<std::uint64_t>(v); };
