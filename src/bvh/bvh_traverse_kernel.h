@@ -386,11 +386,11 @@ void limit_traversal_kernel(TraversalKernel kernel);
 TraversalKernel active_traversal_kernel();
 
 // When build_scene_bvh stores float corners (BvhFloatPacket) for a scene whose every
-// triangle corner is a float: when its double packets would not fit in a core's L2
-// cache (big_trees, the default: there the walks wait for memory, and half the bytes
-// pays; below it the widening costs 3-4% of the arbitrary-ray walk), whenever it can
-// (whenever_exact), or never. The answers are the same either way; tests set the other
-// policies to check that.
+// triangle corner is a float: when its double packets would exceed walk_cache_bytes
+// (big_trees, the default: there the walks wait for memory, and half the bytes pays;
+// below it the widening cost the 1k benchmark scene's arbitrary rays 2-3%), whenever
+// it can (whenever_exact), or never. The answers are the same either way; tests set
+// the other policies to check that.
 enum class FloatCorners { big_trees, whenever_exact, never };
 void set_float_corners(FloatCorners policy);
 
