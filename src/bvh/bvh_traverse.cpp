@@ -283,46 +283,51 @@ void walk_batch_avx2(const SceneBvh& bvh, std::span<const Ray> rays, std::span<c
                      std::span<std::optional<PreliminaryHit>> hits, BvhTriangleRef* refs) {
   // Interleaving pays where walks wait for memory; below that each ray walks alone.
   const bool interleave = detail::walks_wait_for_memory(bvh);
+  const detail::TreeBounds bounds = detail::tree_bounds(bvh);
   // Rays are set up and walked a chunk at a time; an interleaved walk keeps its
-  // interleaved_rays walks in flight until the chunk's last few rays.
+  // interleaved_rays walks in flight until the chunk's last few rays. Slot s of the
+  // arrays is ray first + s; walk_slots lists the slots whose rays need their walk
+  // (the set-up finishes the others: rays that miss the whole tree, most of the
+  // incoherent rays into a small scene, never reach a walk).
   constexpr int group = 128;
   static_assert(group % 4 == 0);
   for (std::size_t first = 0; first < rays.size(); first += group) {
-    const std::size_t last = std::min(rays.size(), first + group);
-    // The rays that need a walk, packed to the front; the others are finished at once.
-    Ray walk_rays[group];
+    const int n = static_cast<int>(std::min<std::size_t>(group, rays.size() - first));
+    const Ray* chunk_rays = rays.data() + first;
+    const double* chunk_min_t = min_t.data() + first;
     TriangleRay triangle_rays[group];
     BoxRay box_rays[group];
     Search searches[group];
-    double walk_min_t[group];
-    std::size_t index[group];
+    int walk_slots[group];
     int walking = 0;
-    for (std::size_t k = first; k < last;) {
+    for (int s = 0; s < n;) {
       // Four rays set up side by side where they allow it, else one by one.
-      if (k + 4 <= last && detail::prepare_four_rays_avx2(bvh, rays.data() + k, min_t.data() + k, triangle_rays + walking,
-                                                         searches + walking, box_rays + walking)) {
-        for (int r = 0; r < 4; ++r, ++k) walk_rays[walking] = rays[k], walk_min_t[walking] = min_t[k], index[walking++] = k;
+      unsigned entering = 0;
+      if (s + 4 <= n && detail::prepare_four_rays_avx2(bvh, bounds, chunk_rays + s, chunk_min_t + s, triangle_rays + s,
+                                                       searches + s, box_rays + s, entering)) {
+        // Branch-free: each slot is written, and counted only when its ray enters.
+        for (int r = 0; r < 4; ++r) walk_slots[walking] = s + r, walking += entering >> r & 1;
+        s += 4;
         continue;
       }
-      searches[walking] = Search{};
-      if (prepare_ray(bvh, rays[k], min_t[k], triangle_rays[walking], searches[walking], box_rays[walking])) {
-        walk_rays[walking] = rays[k], walk_min_t[walking] = min_t[k], index[walking++] = k;
-      } else {
-        hits[k] = result_of(searches[walking]);
-        if (refs) refs[k] = ref_of(searches[walking]);
-      }
-      ++k;
+      searches[s] = Search{};
+      walk_slots[walking] = s;
+      walking += prepare_ray(bvh, chunk_rays[s], chunk_min_t[s], triangle_rays[s], searches[s], box_rays[s]) ? 1 : 0;
+      ++s;
     }
     if (interleave) {
       if (walking > 0)
-        detail::traverse_interleaved_avx2(bvh, walking, walk_rays, triangle_rays, walk_min_t, searches, box_rays);
+        detail::traverse_interleaved_avx2(bvh, walking, walk_slots, chunk_rays, triangle_rays, chunk_min_t, searches,
+                                          box_rays);
     } else {
-      for (int w = 0; w < walking; ++w)
-        detail::traverse_avx2(bvh, walk_rays[w], triangle_rays[w], walk_min_t[w], searches[w], box_rays[w]);
+      for (int w = 0; w < walking; ++w) {
+        const int s = walk_slots[w];
+        detail::traverse_avx2(bvh, chunk_rays[s], triangle_rays[s], chunk_min_t[s], searches[s], box_rays[s]);
+      }
     }
-    for (int w = 0; w < walking; ++w) {
-      hits[index[w]] = result_of(searches[w]);
-      if (refs) refs[index[w]] = ref_of(searches[w]);
+    for (int s = 0; s < n; ++s) {
+      hits[first + static_cast<std::size_t>(s)] = result_of(searches[s]);
+      if (refs) refs[first + static_cast<std::size_t>(s)] = ref_of(searches[s]);
     }
   }
 }

@@ -193,8 +193,9 @@ void traverse_avx2(const SceneBvh& bvh, const Ray& ray, const TriangleRay& trian
   });
 }
 
-void traverse_interleaved_avx2(const SceneBvh& bvh, int count, const Ray* rays, const TriangleRay* triangle_rays,
-                               const double* min_t, Search* searches, const BoxRay* box_rays) {
+void traverse_interleaved_avx2(const SceneBvh& bvh, int count, const int* slots, const Ray* rays,
+                               const TriangleRay* triangle_rays, const double* min_t, Search* searches,
+                               const BoxRay* box_rays) {
   // Each ray's walk is traverse_with's, cut where it moves to a node or a leaf: that was
   // asked for (prefetched) when it was pushed, and the next walk takes its turn, so that
   // the waits of several rays for memory overlap. A leaf too: most leaf tests waited on
@@ -210,7 +211,7 @@ void traverse_interleaved_avx2(const SceneBvh& bvh, int count, const Ray* rays, 
     int size;
     std::int32_t node;    // the node or leaf to open next
     std::uint32_t leaf;  // > 0: node is a leaf of this many packets
-    int ray;
+    int ray;  // its slot in the arrays
   };
   Walk walks[interleaved_rays];
   int live_count = 0;
@@ -218,7 +219,7 @@ void traverse_interleaved_avx2(const SceneBvh& bvh, int count, const Ray* rays, 
   const BvhNode* nodes = bvh.nodes.data();
   with_packets(bvh, [&](const auto* packets) {
     for (; live_count < std::min(count, interleaved_rays); ++live_count, ++next_ray)
-      walks[live_count] = {stack_storage.data() + capacity * static_cast<std::size_t>(live_count), 0, 0, 0, next_ray};
+      walks[live_count] = {stack_storage.data() + capacity * static_cast<std::size_t>(live_count), 0, 0, 0, slots[next_ray]};
     prefetch_child(nodes, packets, 0, 0);
     while (live_count > 0) {
       for (int k = 0; k < live_count;) {
@@ -248,7 +249,7 @@ void traverse_interleaved_avx2(const SceneBvh& bvh, int count, const Ray* rays, 
         if (moved) {
           ++k;
         } else if (next_ray < count) {
-          w = {w.stack, 0, 0, 0, next_ray++};  // finished: its slot takes the next ray (the root is cached)
+          w = {w.stack, 0, 0, 0, slots[next_ray++]};  // finished: its place takes the next ray (the root is cached)
           ++k;
         } else {
           std::swap(w, walks[--live_count]);  // finished, none left: its place goes to the last walk
@@ -890,9 +891,19 @@ __m128 four_min_thresholds(__m256d min_t, const FourBoxRays& box) {
 // make_four_box_rays for four rays with their own origins and min_t, lane by lane
 // side by side: each lane gets make_box_ray_from's values (the same conversions and
 // choices) and the brackets make_origin_brackets gives its origin.
-void make_four_own_origin_box_rays(const FourBoxRays& box, const __m256d* origin, __m256d min_t, BoxRay* box_rays) {
+// Returns the rays that may enter the tree (bit r: ray r): the others miss every child
+// of its root, so their walks would end there.
+unsigned make_four_own_origin_box_rays(const FourBoxRays& box, const __m256d* origin, __m256d min_t,
+                                       const TreeBounds& bounds, BoxRay* box_rays) {
   alignas(16) float near_of[3][lanes], far_of[3][lanes], inverse_of[3][lanes];
   int positive_bits[3];
+  const __m128 min_thresholds = four_min_thresholds(min_t, box);
+  // The slab test of Avx2BoxTest on the tree's bounds, one ray per lane. The bounds
+  // hold every root child, so each near bound is no later and each far bound no
+  // earlier than that child's; float subtraction and multiplication are monotonic, so
+  // a ray this test drops has no live root child. (The exit starts at +inf, not at a
+  // plane hit's threshold: that can only keep more rays.)
+  __m128 entry = min_thresholds, exit = _mm_set1_ps(std::numeric_limits<float>::infinity());
   for (int axis = 0; axis < 3; ++axis) {
     __m128 below, above;
     four_origin_brackets(origin[axis], below, above);
@@ -900,12 +911,18 @@ void make_four_own_origin_box_rays(const FourBoxRays& box, const __m256d* origin
     const __m128 positive_lanes = _mm_castsi128_ps(narrow_mask(slabs.positive));
     positive_bits[axis] = _mm256_movemask_pd(slabs.positive);
     // (As make_box_ray_from: the near bracket is the one that makes the entry no later.)
-    _mm_store_ps(near_of[axis], _mm_blendv_ps(below, above, positive_lanes));
-    _mm_store_ps(far_of[axis], _mm_blendv_ps(above, below, positive_lanes));
+    const __m128 near = _mm_blendv_ps(below, above, positive_lanes), far = _mm_blendv_ps(above, below, positive_lanes);
+    _mm_store_ps(near_of[axis], near);
+    _mm_store_ps(far_of[axis], far);
     _mm_store_ps(inverse_of[axis], slabs.inverse);
+    const __m128 lower = _mm_set1_ps(bounds.lower[axis]), upper = _mm_set1_ps(bounds.upper[axis]);
+    const __m128 near_bound = _mm_blendv_ps(upper, lower, positive_lanes), far_bound = _mm_blendv_ps(lower, upper, positive_lanes);
+    entry = _mm_max_ps(entry, _mm_mul_ps(_mm_sub_ps(near_bound, near), slabs.inverse));
+    exit = _mm_min_ps(exit, _mm_mul_ps(_mm_sub_ps(far_bound, far), slabs.inverse));
   }
+  const __m128 enters = _mm_cmp_ps(entry, _mm_mul_ps(exit, _mm_set1_ps(alive_factor)), _CMP_LE_OQ);
   alignas(16) float min_threshold[lanes];
-  _mm_store_ps(min_threshold, four_min_thresholds(min_t, box));
+  _mm_store_ps(min_threshold, min_thresholds);
   for (int r = 0; r < lanes; ++r) {
     BoxRay& ray = box_rays[r];
     for (int axis = 0; axis < 3; ++axis) {
@@ -918,12 +935,13 @@ void make_four_own_origin_box_rays(const FourBoxRays& box, const __m256d* origin
     }
     ray.min_threshold = min_threshold[r];
   }
+  return static_cast<unsigned>(_mm_movemask_ps(enters));
 }
 
 }  // namespace
 
-bool prepare_four_rays_avx2(const SceneBvh& bvh, const Ray* rays, const double* min_t, TriangleRay* triangle_rays,
-                            Search* searches, BoxRay* box_rays) {
+bool prepare_four_rays_avx2(const SceneBvh& bvh, const TreeBounds& bounds, const Ray* rays, const double* min_t,
+                            TriangleRay* triangle_rays, Search* searches, BoxRay* box_rays, unsigned& entering) {
   if (bvh.nodes.empty() || !bvh.loose.empty()) return false;
   const __m256d origin[3] = {origins_along(rays, 0), origins_along(rays, 1), origins_along(rays, 2)};
   const __m256d min_t_vector = _mm256_loadu_pd(min_t);
@@ -931,7 +949,7 @@ bool prepare_four_rays_avx2(const SceneBvh& bvh, const Ray* rays, const double* 
   FourBoxRays box;
   if (!prepare_four_rays_with(bvh, rays, min_t_vector, OwnPlaneNumerators(bvh, rays), triangle_rays, searches, box))
     return false;
-  make_four_own_origin_box_rays(box, origin, min_t_vector, box_rays);
+  entering = make_four_own_origin_box_rays(box, origin, min_t_vector, bounds, box_rays);
   return true;
 }
 

@@ -325,20 +325,40 @@ inline bool walks_wait_for_memory(const SceneBvh& bvh) { return bvh_memory_bytes
 // The most walks traverse_interleaved_avx2 has in flight at once.
 inline constexpr int interleaved_rays = 12;
 
-// traverse_avx2 for count rays (any origins and directions, each prepared by
-// prepare_ray and needing its walk), up to interleaved_rays walks interleaved: the
-// same answers, faster when the tree is too big for the caches, since while one ray
-// waits for a node another works (AVX2 only).
-void traverse_interleaved_avx2(const SceneBvh& bvh, int count, const Ray* rays, const TriangleRay* triangle_rays,
-                               const double* min_t, Search* searches, const BoxRay* box_rays);
+// traverse_avx2 for the count rays slots[0 .. count - 1] of the arrays (any origins and
+// directions, each prepared by prepare_ray and needing its walk), up to
+// interleaved_rays walks interleaved: the same answers, faster when the tree is too big
+// for the caches, since while one ray waits for a node another works (AVX2 only).
+void traverse_interleaved_avx2(const SceneBvh& bvh, int count, const int* slots, const Ray* rays,
+                               const TriangleRay* triangle_rays, const double* min_t, Search* searches,
+                               const BoxRay* box_rays);
+
+// The box around a tree (its root's children's), in the nodes' float bounds. A tree
+// with nodes only (empty slots hold an inverted box, which min and max pass over).
+struct TreeBounds {
+  float lower[3], upper[3];
+};
+inline TreeBounds tree_bounds(const SceneBvh& bvh) {
+  const BvhNode& root = bvh.nodes[0];
+  const float* lower[3] = {root.lower_x, root.lower_y, root.lower_z};
+  const float* upper[3] = {root.upper_x, root.upper_y, root.upper_z};
+  TreeBounds bounds;
+  for (int axis = 0; axis < 3; ++axis) {
+    bounds.lower[axis] = *std::min_element(lower[axis], lower[axis] + bvh_width);
+    bounds.upper[axis] = *std::max_element(upper[axis], upper[axis] + bvh_width);
+  }
+  return bounds;
+}
 
 // prepare_ray for four rays with their own origins and min_t, the divisions and plane
-// tests side by side (AVX2 only): each ray gets exactly what prepare_ray gives it, and
-// needs its walk. Returns false when some ray or the scene needs prepare_ray itself (an
+// tests side by side (AVX2 only): each ray gets exactly what prepare_ray gives it.
+// entering gets the rays that need their walk (bit r: ray r): the others surely miss
+// every child of the root (bounds: tree_bounds(bvh)), and their searches are finished.
+// Returns false when some ray or the scene needs prepare_ray itself (an
 // unsound origin or direction, a zero direction, min_t out of range, loose primitives,
 // an empty tree); the outputs are then unfinished and prepare_ray must redo them.
-bool prepare_four_rays_avx2(const SceneBvh& bvh, const Ray* rays, const double* min_t, TriangleRay* triangle_rays,
-                            Search* searches, BoxRay* box_rays);
+bool prepare_four_rays_avx2(const SceneBvh& bvh, const TreeBounds& bounds, const Ray* rays, const double* min_t,
+                            TriangleRay* triangle_rays, Search* searches, BoxRay* box_rays, unsigned& entering);
 
 // The first hits of four rays (any origins, directions and min_t) in a scene of planes
 // alone, side by side (AVX2 only): for each, intersect_plane on every plane, the nearest

@@ -36,30 +36,38 @@ std::array<Eigen::Vector3d, 3> hit_corners(const Scene& scene, const Hit& hit) {
   return {mesh.vertices[corners[0]], mesh.vertices[corners[1]], mesh.vertices[corners[2]]};
 }
 
+// Writes ray k's miss.
+void store_miss(std::size_t k, const HitArrays& out) {
+  out.t[k] = std::numeric_limits<double>::infinity();
+  out.object[k] = -1;
+  out.primitive[k] = -1;
+  std::fill_n(out.uv + 2 * k, 2, 0.0);
+  std::fill_n(out.normal + 3 * k, 3, 0.0);
+}
+
+// Writes ray k's hit with its barycentrics (u, v).
+void store_hit(std::size_t k, double t, int object, int primitive, Eigen::Vector2d uv, const Eigen::Vector3d& normal,
+               const HitArrays& out) {
+  out.t[k] = t;
+  out.object[k] = object;
+  out.primitive[k] = primitive;
+  out.uv[2 * k] = uv.x();
+  out.uv[2 * k + 1] = uv.y();
+  for (int axis = 0; axis < 3; ++axis) out.normal[3 * k + axis] = normal[axis];
+}
+
 // Writes ray k's result: its hit if it lies within t_max, else a miss. A triangle's
 // corners come from the tree when ref has them (the same bits, already in cache).
 void store(const Scene& scene, const SceneBvh& bvh, const RayBatch& batch, std::size_t k, const Ray& ray,
            const std::optional<Hit>& hit, BvhTriangleRef ref, const HitArrays& out) {
-  if (!hit || !(hit->t <= batch.max_t(k))) {
-    out.t[k] = std::numeric_limits<double>::infinity();
-    out.object[k] = -1;
-    out.primitive[k] = -1;
-    std::fill_n(out.uv + 2 * k, 2, 0.0);
-    std::fill_n(out.normal + 3 * k, 3, 0.0);
-    return;
-  }
-  out.t[k] = hit->t;
-  out.object[k] = hit->object;
-  out.primitive[k] = hit->triangle;
+  if (!hit || !(hit->t <= batch.max_t(k))) return store_miss(k, out);
   Eigen::Vector2d uv(0, 0);
   if (!std::holds_alternative<Sphere>(scene.objects[hit->object]) &&
       !std::holds_alternative<Plane>(scene.objects[hit->object])) {
     const auto corners = ref.packet != nullptr ? listed_corners(bvh, ref) : hit_corners(scene, *hit);
     uv = triangle_barycentrics(corners[0], corners[1], corners[2], ray);
   }
-  out.uv[2 * k] = uv.x();
-  out.uv[2 * k + 1] = uv.y();
-  for (int axis = 0; axis < 3; ++axis) out.normal[3 * k + axis] = hit->normal[axis];
+  store_hit(k, hit->t, hit->object, hit->triangle, uv, hit->normal, out);
 }
 
 // A group of rays of the batch, by index, each as first_hit finds it: through the
@@ -89,17 +97,21 @@ class GroupTracer {
       intersect_scene_bvh(bvh_, std::span<const Ray>(rays_.data(), n), std::span<const double>(min_t_.data(), n),
                           std::span(found_.data(), n), refs);
       for (std::size_t r = 0; r < n; ++r) {
-        if (!found_[r]) {
-          hits_[r] = std::nullopt;
+        const std::size_t k = indices[r];
+        if (!found_[r] || !(found_[r]->t <= batch_.max_t(k))) {
+          store_miss(k, out_);
         } else if (refs[r].packet != nullptr) {
-          // A triangle of the tree: its normal from the tree's corners (triangle_normal's bits).
+          // A triangle of the tree: its normal (triangle_normal's bits) and barycentrics
+          // from the tree's corners, read once.
           const auto corners = listed_corners(bvh_, refs[r]);
-          hits_[r] = Hit{found_[r]->object, found_[r]->triangle, found_[r]->t,
-                         triangle_normal(corners[0], corners[1], corners[2])};
+          store_hit(k, found_[r]->t, found_[r]->object, found_[r]->triangle,
+                    triangle_barycentrics(corners[0], corners[1], corners[2], rays_[r]),
+                    triangle_normal(corners[0], corners[1], corners[2]), out_);
         } else {
-          hits_[r] = complete_hit(scene_, rays_[r], *found_[r]);
+          store(scene_, bvh_, batch_, k, rays_[r], complete_hit(scene_, rays_[r], *found_[r]), refs[r], out_);
         }
       }
+      return;
     }
     for (std::size_t r = 0; r < n; ++r) store(scene_, bvh_, batch_, indices[r], rays_[r], hits_[r], refs_[r], out_);
   }

@@ -298,7 +298,8 @@ TEST(Bvh, FourRaySetUpIsTheOneRaySetUp) {
     if (with_sphere) scene.objects.push_back(Sphere{{0.5, 0.5, 0.5}, 1e-3});
     const SceneBvh bvh = build_scene_bvh(scene);
     ASSERT_TRUE(bvh.loose.empty());
-    int set_up = 0, refused = 0;
+    const detail::TreeBounds bounds = detail::tree_bounds(bvh);
+    int set_up = 0, refused = 0, dropped = 0, kept_hits = 0;
     for (int group = 0; group < 200000; ++group) {
       Ray rays[4];
       double min_t[4];
@@ -315,7 +316,9 @@ TEST(Bvh, FourRaySetUpIsTheOneRaySetUp) {
       detail::TriangleRay triangle_rays[4];
       detail::Search searches[4];
       detail::BoxRay box_rays[4];
-      const bool prepared = detail::prepare_four_rays_avx2(bvh, rays, min_t, triangle_rays, searches, box_rays);
+      unsigned entering = 0;
+      const bool prepared =
+          detail::prepare_four_rays_avx2(bvh, bounds, rays, min_t, triangle_rays, searches, box_rays, entering);
       ASSERT_EQ(prepared, all_sound) << "group " << group;
       if (!prepared) {
         ++refused;
@@ -351,11 +354,23 @@ TEST(Bvh, FourRaySetUpIsTheOneRaySetUp) {
         ASSERT_EQ(bits(searches[r].threshold_scale),
                   bits(detail::power_of_two(box_exponent) * (1 + 2 * detail::traversal_slack)));
         ASSERT_FALSE(searches[r].found);
+        // A ray the set-up drops (it misses the tree's box) hits nothing: the one-ray walk
+        // agrees, and on a sample the exact loop. (Of the rays it keeps, a sample too: to
+        // show that rays that enter do hit.)
+        if ((entering >> r & 1) == 0) {
+          ++dropped;
+          ASSERT_FALSE(intersect_scene_bvh(bvh, rays[r], min_t[r])) << "group " << group << " ray " << r;
+          if (group % 16 == 0) ASSERT_FALSE(first_hit(scene, rays[r], min_t[r])) << "group " << group << " ray " << r;
+        } else if (group % 16 == 0) {
+          kept_hits += first_hit(scene, rays[r], min_t[r]).has_value();
+        }
       }
     }
-    // Both branches, many times.
+    // Both branches, many times; rays dropped and rays that enter and hit.
     EXPECT_GT(set_up, 1000);
     EXPECT_GT(refused, 1000);
+    EXPECT_GT(dropped, 1000);
+    EXPECT_GT(kept_hits, 100);
   }
 }
 
