@@ -91,6 +91,20 @@ class GroupTracer {
       std::ranges::fill(refs, BvhTriangleRef{});
     } else if (shared_origin_ && batch_.t_min_stride == 0) {
       first_hits_bvh(scene_, bvh_, *shared_origin_, std::span<const Ray>(rays_.data(), n), batch_.min_t(0), hits_, refs);
+      for (std::size_t r = 0; r < n; ++r) {
+        const std::size_t k = indices[r];
+        if (!hits_[r] || !(hits_[r]->t <= batch_.max_t(k))) {
+          store_miss(k, out_);
+        } else if (refs[r].packet != nullptr) {
+          // A triangle of the tree: its barycentrics from the tree's corners.
+          const auto corners = listed_corners(bvh_, refs[r]);
+          store_hit(k, hits_[r]->t, hits_[r]->object, hits_[r]->triangle,
+                    triangle_barycentrics(corners[0], corners[1], corners[2], rays_[r]), hits_[r]->normal, out_);
+        } else {
+          store(scene_, bvh_, batch_, k, rays_[r], hits_[r], refs[r], out_);
+        }
+      }
+      return;
     } else {
       // Any rays: the batch form, which interleaves the walks on big trees.
       for (std::size_t r = 0; r < n; ++r) min_t_[r] = batch_.min_t(indices[r]);
