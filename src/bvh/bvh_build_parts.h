@@ -19,7 +19,7 @@ namespace raycast::detail {
 inline constexpr float build_infinity = std::numeric_limits<float>::infinity();
 
 // Leaf cost of n primitives: the packet tests they take.
-inline float packet_cost(int n) { return static_cast<float>((n + bvh_packet_width - 1) / bvh_packet_width); }
+constexpr float packet_cost(int n) { return static_cast<float>((n + bvh_packet_width - 1) / bvh_packet_width); }
 
 // An axis-aligned float box. Left unset when declared (a trivial type, so that the
 // build's array of references is not written once before its parallel fill): start
@@ -75,28 +75,25 @@ struct BuildNode {
   std::int32_t first = 0, count = 0;
 };
 
-// The float next to f towards -inf / +inf (f not NaN, and not -inf / +inf
-// respectively): std::nextafter's answer by a step of the bits, where the library
-// call costs more than the rest of a box's rounding (every build rounds 6 n bounds twice).
-inline float float_below(float f) {
-  if (f == 0) return -std::numeric_limits<float>::denorm_min();
-  const auto bits = std::bit_cast<std::uint32_t>(f);
-  return std::bit_cast<float>(f > 0 ? bits - 1 : bits + 1);
-}
-inline float float_above(float f) {
-  if (f == 0) return std::numeric_limits<float>::denorm_min();
-  const auto bits = std::bit_cast<std::uint32_t>(f);
-  return std::bit_cast<float>(f > 0 ? bits + 1 : bits - 1);
-}
-
-// The largest float <= x and the smallest float >= x (x not NaN).
+// The largest float <= x and the smallest float >= x (x not NaN): the nearest float f,
+// moved one step when it lies on the wrong side. Without branches: whether it does and
+// the sign of a coordinate are random, and a box's six roundings mispredicted often. A
+// step down is bits - 1 for a positive f and bits + 1 for a negative one (-0 included:
+// it steps to -denorm_min, std::nextafter's answer); +0 never steps down, since an x below
+// zero rounds to -0, and -0 never steps up.
 inline float round_down(double x) {
   const float f = static_cast<float>(x);
-  return static_cast<double>(f) > x ? float_below(f) : f;
+  const auto bits = std::bit_cast<std::int32_t>(f);
+  const std::int32_t toward_minus_infinity = -((bits >> 31) | 1);  // -1 for f >= +0, +1 for f <= -0
+  const std::int32_t step = -static_cast<std::int32_t>(static_cast<double>(f) > x);  // all ones or zero
+  return std::bit_cast<float>(bits + (toward_minus_infinity & step));
 }
 inline float round_up(double x) {
   const float f = static_cast<float>(x);
-  return static_cast<double>(f) < x ? float_above(f) : f;
+  const auto bits = std::bit_cast<std::int32_t>(f);
+  const std::int32_t toward_plus_infinity = (bits >> 31) | 1;
+  const std::int32_t step = -static_cast<std::int32_t>(static_cast<double>(f) < x);
+  return std::bit_cast<float>(bits + (toward_plus_infinity & step));
 }
 
 // A leaf of the wide tree: its references and where its packets go.

@@ -25,43 +25,46 @@ Box outward_box(const double lower[3], const double upper[3], double pad) {
   return box;
 }
 
-bool is_finite(const BvhPrimitive& p) {
-  const int used = p.triangle == sphere_marker ? 4 : 9;
-  const double* values = p.a;  // a, b, c are contiguous
-  for (int k = 0; k < used; ++k)
-    if (!std::isfinite(values[k])) return false;
-  return true;
-}
-
 bool same_point(const double x[3], const double y[3]) {
   return x[0] == y[0] && x[1] == y[1] && x[2] == y[2];
 }
 
-// Double bounds of a primitive.
-void primitive_bounds(const BvhPrimitive& p, double lower[3], double upper[3]) {
-  if (p.triangle == sphere_marker) {
-    for (int k = 0; k < 3; ++k) lower[k] = p.a[k] - p.b[0], upper[k] = p.a[k] + p.b[0];
-    return;
-  }
-  for (int k = 0; k < 3; ++k) {
-    lower[k] = std::min({p.a[k], p.b[k], p.c[k]});
-    upper[k] = std::max({p.a[k], p.b[k], p.c[k]});
-  }
+bool all_finite(const double* values, int count) {
+  bool finite = true;
+  for (int k = 0; k < count; ++k) finite &= std::isfinite(values[k]);
+  return finite;
 }
 
-// The reference of one primitive: dropped when it can never be hit (two equal
-// corners: the edge functions cancel exactly), loose when its data is not finite,
+// The reference of one triangle (corners a, b, c): dropped when it can never be hit (two
+// equal corners: the edge functions cancel exactly), loose when a corner is not finite,
 // else with its float box rounded outward (the pad comes later).
-PrimitiveRef make_ref(const BvhPrimitive& p) {
-  PrimitiveRef ref{Box::empty(), p.object, p.triangle};
-  if (!is_finite(p)) {
-    ref.object = loose_code(p.object);
-  } else if (p.triangle != sphere_marker &&
-             (same_point(p.a, p.b) || same_point(p.b, p.c) || same_point(p.c, p.a))) {
+PrimitiveRef make_triangle_ref(const double a[3], const double b[3], const double c[3], std::int32_t object,
+                               std::int32_t triangle) {
+  PrimitiveRef ref{Box::empty(), object, triangle};
+  if (!(all_finite(a, 3) && all_finite(b, 3) && all_finite(c, 3))) {
+    ref.object = loose_code(object);
+  } else if (same_point(a, b) || same_point(b, c) || same_point(c, a)) {
     ref.object = -1;
   } else {
     double lower[3], upper[3];
-    primitive_bounds(p, lower, upper);
+    for (int k = 0; k < 3; ++k) {
+      lower[k] = std::min({a[k], b[k], c[k]});
+      upper[k] = std::max({a[k], b[k], c[k]});
+    }
+    ref.box = outward_box(lower, upper, 0);
+  }
+  return ref;
+}
+
+// The reference of one primitive (a sphere: loose when its data is not finite, else boxed).
+PrimitiveRef make_ref(const BvhPrimitive& p) {
+  if (p.triangle != sphere_marker) return make_triangle_ref(p.a, p.b, p.c, p.object, p.triangle);
+  PrimitiveRef ref{Box::empty(), p.object, p.triangle};
+  if (!(all_finite(p.a, 3) && std::isfinite(p.b[0]))) {
+    ref.object = loose_code(p.object);
+  } else {
+    double lower[3], upper[3];
+    for (int k = 0; k < 3; ++k) lower[k] = p.a[k] - p.b[0], upper[k] = p.a[k] + p.b[0];
     ref.box = outward_box(lower, upper, 0);
   }
   return ref;
@@ -116,9 +119,12 @@ PrimitiveRefs make_refs(const Scene& scene, SceneBvh& bvh) {
       tbb::parallel_for(tbb::blocked_range<std::size_t>(0, mesh->triangles.size(), 16384),
                         [&](const tbb::blocked_range<std::size_t>& range) {
                           bool boxed = true;
+                          // (Straight from the vertices: primitive_at's full record is not needed here.)
                           for (std::size_t t = range.begin(); t != range.end(); ++t) {
+                            const auto& corner = mesh->triangles[t];
                             PrimitiveRef& ref = refs[offsets[object] + t];
-                            ref = make_ref(primitive_at(scene, id, static_cast<std::int32_t>(t)));
+                            ref = make_triangle_ref(mesh->vertices[corner[0]].data(), mesh->vertices[corner[1]].data(),
+                                                    mesh->vertices[corner[2]].data(), id, static_cast<std::int32_t>(t));
                             boxed = boxed && ref.object >= 0;
                           }
                           if (!boxed) all_boxed = false;

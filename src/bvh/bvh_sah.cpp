@@ -180,7 +180,11 @@ class BinaryBuilder {
       node.count = count;
       return false;
     };
-    if (count == 1) return make_leaf();
+    // A node that may be a leaf is one, before any binning: as a leaf it costs at most
+    // packet_cost(max_leaf_size) packet tests, and a split costs traversal_cost plus its
+    // children's share, never less, so the SAH would choose the leaf whatever the bins.
+    static_assert(packet_cost(max_leaf_size) <= traversal_cost);
+    if (count <= max_leaf_size) return make_leaf();
 
     // Find the cheapest binned split over the axes where the centroids spread.
     BinMapping mapping;
@@ -219,10 +223,8 @@ class BinaryBuilder {
       }
     }
 
-    const float area = node.box.half_area();
-    const float leaf_cost = packet_cost(count);
-    const float split_cost = area > 0 ? traversal_cost + best_cost / area : build_infinity;
-    if (count <= max_leaf_size && (best_axis < 0 || leaf_cost <= split_cost)) return make_leaf();
+    // (A node of more than max_leaf_size primitives is always split: by the best bin, or
+    // in halves when the centroids do not spread.)
 
     // Partition the references and grow the two sides' boxes and centroid boxes in
     // the same pass (the children need them, and a second pass costs as much again).

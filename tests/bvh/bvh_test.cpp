@@ -217,7 +217,8 @@ TEST(BvhBuild, OutwardRoundingIsTheNearestFloatOrItsNeighbour) {
   };
   std::vector<double> values = {0.0, -0.0, 1.0, -1.0, 0x1p-149, -0x1p-149, 0x1p-150, -0x1p-150, 0x1p-126, -0x1p-126,
                                 1e-300, -1e-300, 3.4028234663852886e38, -3.4028234663852886e38, 3.5e38, -3.5e38,
-                                1e300, -1e300, 0.1, -0.1};
+                                1e300, -1e300, 0.1, -0.1, std::numeric_limits<double>::infinity(),
+                                -std::numeric_limits<double>::infinity()};
   std::mt19937_64 random(12);
   std::uniform_real_distribution<double> mantissa(-1, 1);
   std::uniform_int_distribution<int> exponent(-160, 130);
@@ -360,7 +361,9 @@ TEST(Bvh, FourRaySetUpIsTheOneRaySetUp) {
         if ((entering >> r & 1) == 0) {
           ++dropped;
           ASSERT_FALSE(intersect_scene_bvh(bvh, rays[r], min_t[r])) << "group " << group << " ray " << r;
-          if (group % 16 == 0) ASSERT_FALSE(first_hit(scene, rays[r], min_t[r])) << "group " << group << " ray " << r;
+          if (group % 16 == 0) {
+            ASSERT_FALSE(first_hit(scene, rays[r], min_t[r])) << "group " << group << " ray " << r;
+          }
         } else if (group % 16 == 0) {
           kept_hits += first_hit(scene, rays[r], min_t[r]).has_value();
         }
