@@ -10,6 +10,7 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -89,48 +90,42 @@ class GroupTracer {
     if (accelerator_ == Accelerator::exhaustive) {
       for (std::size_t r = 0; r < n; ++r) hits_[r] = first_hit(scene_, rays_[r], batch_.min_t(indices[r]));
       std::ranges::fill(refs, BvhTriangleRef{});
+      for (std::size_t r = 0; r < n; ++r) store_result(r, indices[r], hits_[r]);
     } else if (shared_origin_ && batch_.t_min_stride == 0) {
       first_hits_bvh(scene_, bvh_, *shared_origin_, std::span<const Ray>(rays_.data(), n), batch_.min_t(0), hits_, refs);
-      for (std::size_t r = 0; r < n; ++r) {
-        const std::size_t k = indices[r];
-        if (!hits_[r] || !(hits_[r]->t <= batch_.max_t(k))) {
-          store_miss(k, out_);
-        } else if (refs[r].packet != nullptr) {
-          // A triangle of the tree: its barycentrics from the tree's corners.
-          const auto corners = listed_corners(bvh_, refs[r]);
-          store_hit(k, hits_[r]->t, hits_[r]->object, hits_[r]->triangle,
-                    triangle_barycentrics(corners[0], corners[1], corners[2], rays_[r]), hits_[r]->normal, out_);
-        } else {
-          store(scene_, bvh_, batch_, k, rays_[r], hits_[r], refs[r], out_);
-        }
-      }
-      return;
+      for (std::size_t r = 0; r < n; ++r) store_result(r, indices[r], hits_[r]);
     } else {
       // Any rays: the batch form, which interleaves the walks on big trees.
       for (std::size_t r = 0; r < n; ++r) min_t_[r] = batch_.min_t(indices[r]);
       intersect_scene_bvh(bvh_, std::span<const Ray>(rays_.data(), n), std::span<const double>(min_t_.data(), n),
                           std::span(found_.data(), n), refs);
-      for (std::size_t r = 0; r < n; ++r) {
-        const std::size_t k = indices[r];
-        if (!found_[r] || !(found_[r]->t <= batch_.max_t(k))) {
-          store_miss(k, out_);
-        } else if (refs[r].packet != nullptr) {
-          // A triangle of the tree: its normal (triangle_normal's bits) and barycentrics
-          // from the tree's corners, read once.
-          const auto corners = listed_corners(bvh_, refs[r]);
-          store_hit(k, found_[r]->t, found_[r]->object, found_[r]->triangle,
-                    triangle_barycentrics(corners[0], corners[1], corners[2], rays_[r]),
-                    triangle_normal(corners[0], corners[1], corners[2]), out_);
-        } else {
-          store(scene_, bvh_, batch_, k, rays_[r], complete_hit(scene_, rays_[r], *found_[r]), refs[r], out_);
-        }
-      }
-      return;
+      for (std::size_t r = 0; r < n; ++r) store_result(r, indices[r], found_[r]);
     }
-    for (std::size_t r = 0; r < n; ++r) store(scene_, bvh_, batch_, indices[r], rays_[r], hits_[r], refs_[r], out_);
   }
 
  private:
+  // Writes the result of rays_[r] (ray k of the batch) from its first hit, a Hit or a
+  // PreliminaryHit: a miss, or a hit beyond t_max, as a miss; a triangle of the tree with its
+  // barycentrics, and its normal when the hit has none yet (triangle_normal's bits), from
+  // the tree's corners read once; any other hit completed from the scene.
+  template <typename FirstHit>
+  void store_result(std::size_t r, std::size_t k, const std::optional<FirstHit>& hit) {
+    if (!hit || !(hit->t <= batch_.max_t(k))) return store_miss(k, out_);
+    if (refs_[r].packet == nullptr) {
+      if constexpr (std::is_same_v<FirstHit, Hit>)
+        store(scene_, bvh_, batch_, k, rays_[r], hit, refs_[r], out_);
+      else
+        store(scene_, bvh_, batch_, k, rays_[r], complete_hit(scene_, rays_[r], *hit), refs_[r], out_);
+      return;
+    }
+    const auto corners = listed_corners(bvh_, refs_[r]);
+    const Eigen::Vector2d uv = triangle_barycentrics(corners[0], corners[1], corners[2], rays_[r]);
+    if constexpr (std::is_same_v<FirstHit, Hit>)
+      store_hit(k, hit->t, hit->object, hit->triangle, uv, hit->normal, out_);
+    else
+      store_hit(k, hit->t, hit->object, hit->triangle, uv, triangle_normal(corners[0], corners[1], corners[2]), out_);
+  }
+
   const Scene& scene_;
   const SceneBvh& bvh_;
   const RayBatch& batch_;
