@@ -892,7 +892,7 @@ __m128 four_min_thresholds(__m256d min_t, const FourBoxRays& box) {
 // side by side: each lane gets make_box_ray_from's values (the same conversions and
 // choices) and the brackets make_origin_brackets gives its origin.
 // Returns the rays that may enter the tree (bit r: ray r): the others miss every child
-// of its root, so their walks would end there.
+// of the root, so their walks would end there.
 unsigned make_four_own_origin_box_rays(const FourBoxRays& box, const __m256d* origin, __m256d min_t,
                                        const TreeBounds& bounds, BoxRay* box_rays) {
   alignas(16) float near_of[3][lanes], far_of[3][lanes], inverse_of[3][lanes];

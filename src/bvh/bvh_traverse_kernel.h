@@ -333,8 +333,8 @@ void traverse_interleaved_avx2(const SceneBvh& bvh, int count, const int* slots,
                                const TriangleRay* triangle_rays, const double* min_t, Search* searches,
                                const BoxRay* box_rays);
 
-// The box around a tree (its root's children's), in the nodes' float bounds. A tree
-// with nodes only (empty slots hold an inverted box, which min and max pass over).
+// The box around a tree with nodes: its root's children's, in the nodes' float bounds
+// (empty slots hold an inverted box, which min and max pass over).
 struct TreeBounds {
   float lower[3], upper[3];
 };
