@@ -388,17 +388,13 @@ BvhOrigin make_bvh_origin(const SceneBvh& bvh, const Eigen::Vector3d& origin) {
   // The numerator of intersect_plane, the same expression on the same operands.
   o.plane_numerators.reserve(bvh.planes.size());
   for (const BvhPlane& plane : bvh.planes) o.plane_numerators.push_back((plane.plane.point - origin).dot(plane.plane.normal));
-  // The whole tree's box, for bundle_misses_tree (empty slots hold an inverted box).
+  // The whole tree's box, for bundle_misses_tree.
   o.culls = o.sound && !bvh.nodes.empty() && bvh.loose.empty();
   if (o.culls) {
-    const BvhNode& root = bvh.nodes[0];
-    const float* lower[3] = {root.lower_x, root.lower_y, root.lower_z};
-    const float* upper[3] = {root.upper_x, root.upper_y, root.upper_z};
+    const detail::TreeBounds bounds = detail::tree_bounds(bvh);
     for (int axis = 0; axis < 3; ++axis) {
-      const double low = *std::min_element(lower[axis], lower[axis] + bvh_width);
-      const double high = *std::max_element(upper[axis], upper[axis] + bvh_width);
-      o.box_lower[axis] = low - origin[axis];
-      o.box_upper[axis] = high - origin[axis];
+      o.box_lower[axis] = static_cast<double>(bounds.lower[axis]) - origin[axis];
+      o.box_upper[axis] = static_cast<double>(bounds.upper[axis]) - origin[axis];
       o.culls = o.culls && std::isfinite(o.box_lower[axis]) && std::isfinite(o.box_upper[axis]);
     }
   }
