@@ -246,11 +246,9 @@ inline bool offer(Search& search, double t, int object, int triangle, const void
 // weighing the packet's corners a, b, c), kept with it when it becomes the best hit.
 inline void offer_with_edges(Search& search, double t, int object, int triangle, const void* packet, int lane,
                              double u, double v, double w) {
-  const bool better = offer(search, t, object, triangle, packet, lane);
-  search.best_edges_known = better | search.best_edges_known;
-  search.best_edges[0] = better ? u : search.best_edges[0];
-  search.best_edges[1] = better ? v : search.best_edges[1];
-  search.best_edges[2] = better ? w : search.best_edges[2];
+  if (!offer(search, t, object, triangle, packet, lane)) return;  // (best_edges may be unset)
+  search.best_edges_known = true;
+  search.best_edges[0] = u, search.best_edges[1] = v, search.best_edges[2] = w;
 }
 
 // Tests count primitives from first and offers their hits.
