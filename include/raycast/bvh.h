@@ -156,21 +156,12 @@ void intersect_scene_bvh(const SceneBvh& bvh, std::span<const Ray> rays, std::sp
 struct BvhTriangleRef {
   const void* packet = nullptr;  // a BvhPacket or a BvhFloatPacket, as the tree holds them
   int lane = 0;
-  // The exact test's three edge functions for the ray that hit it, weighing the
-  // packet's corners in the packet's order, when the walk kept them (edges_known).
-  bool edges_known = false;
-  double edges[3] = {0, 0, 0};
 };
 
 // The corners of the triangle at ref (packet not null), in the scene's listed order: the
 // scene's own corners bit for bit, read from the packet (already in cache after the hit)
 // rather than from the mesh.
 std::array<Eigen::Vector3d, 3> listed_corners(const SceneBvh& bvh, BvhTriangleRef ref);
-
-// triangle_barycentrics(a, b, c, ray) for the triangle at ref (packet not null) with its
-// listed corners a, b, c and the ray whose hit ref is, bit for bit; from the walk's edge
-// functions when ref has them (no second test: the shear's divisions are not redone).
-Eigen::Vector2d hit_barycentrics(const SceneBvh& bvh, const BvhTriangleRef& ref, const Ray& ray);
 
 // The batch form with each hit's place in the tree (refs[k] for rays[k]), so that a
 // caller can complete the hits (normal, barycentrics) from the tree's corners.

@@ -46,12 +46,6 @@ struct Search {
   // normal is computed from them, already in cache, rather than from the scene.
   const void* best_packet = nullptr;  // a BvhPacket or BvhFloatPacket, as the tree holds them
   int best_lane = 0;
-  // The exact test's edge functions of the best hit, weighing the packet's corners a, b
-  // and c, when the test that found it kept them (the AVX2 packet tests): its
-  // barycentrics follow from them without a second test (hit_barycentrics). Read only
-  // when best_edges_known; left unset otherwise (a bundle's searches are made per call).
-  bool best_edges_known = false;
-  double best_edges[3];
 };
 
 // Internal linkage for the functions: this header is compiled into kernels built
@@ -223,8 +217,7 @@ inline float round_up_to_float(double x) {
 // or as near and earlier among objects, then triangles. Branch-free: whether a
 // hit beats the best is random from ray to ray.
 // packet and lane locate a boxed triangle's corners (null for anything else).
-// Returns whether it became the best hit.
-inline bool offer(Search& search, double t, int object, int triangle, const void* packet = nullptr,
+inline void offer(Search& search, double t, int object, int triangle, const void* packet = nullptr,
                   int lane = 0) {
   triangle = triangle < 0 ? -1 : triangle;
   const bool better = (!search.found | (t < search.best_t) |
@@ -238,17 +231,6 @@ inline bool offer(Search& search, double t, int object, int triangle, const void
   search.best_lane = better ? lane : search.best_lane;
   const float threshold = round_up_to_float(t * search.threshold_scale);
   search.best_threshold = better ? threshold : search.best_threshold;
-  search.best_edges_known = better ? false : search.best_edges_known;
-  return better;
-}
-
-// offer for a triangle of a packet whose test kept its edge functions u, v, w (those
-// weighing the packet's corners a, b, c), kept with it when it becomes the best hit.
-inline void offer_with_edges(Search& search, double t, int object, int triangle, const void* packet, int lane,
-                             double u, double v, double w) {
-  if (!offer(search, t, object, triangle, packet, lane)) return;  // (best_edges may be unset)
-  search.best_edges_known = true;
-  search.best_edges[0] = u, search.best_edges[1] = v, search.best_edges[2] = w;
 }
 
 // Tests count primitives from first and offers their hits.

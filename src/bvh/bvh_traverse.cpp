@@ -45,7 +45,6 @@
 
 #include "bvh_leaf.h"
 #include "bvh_traverse_kernel.h"
-#include "raycast/barycentric.h"
 #include "raycast/bvh.h"
 #include "raycast/triangle.h"
 
@@ -263,13 +262,8 @@ std::optional<PreliminaryHit> intersect_scene_bvh(const SceneBvh& bvh, const Ray
 
 namespace {
 
-// Writes the search's BvhTriangleRef into ref field by field (a ref built whole and
-// copied is read back wider than it was written: a stalled load per ray).
-void write_ref(const Search& search, BvhTriangleRef& ref) {
-  ref.packet = search.found ? search.best_packet : nullptr;
-  ref.lane = search.found ? search.best_lane : 0;
-  ref.edges_known = search.found && search.best_edges_known;
-  if (ref.edges_known) std::copy_n(search.best_edges, 3, ref.edges);
+BvhTriangleRef ref_of(const Search& search) {
+  return search.found ? BvhTriangleRef{search.best_packet, search.best_lane} : BvhTriangleRef{};
 }
 
 #ifdef RAYCAST_HAVE_SIMD_KERNELS
@@ -333,7 +327,7 @@ void walk_batch_avx2(const SceneBvh& bvh, std::span<const Ray> rays, std::span<c
     }
     for (int s = 0; s < n; ++s) {
       hits[first + static_cast<std::size_t>(s)] = result_of(searches[s]);
-      if (refs) write_ref(searches[s], refs[first + static_cast<std::size_t>(s)]);
+      if (refs) refs[first + static_cast<std::size_t>(s)] = ref_of(searches[s]);
     }
   }
 }
@@ -384,55 +378,6 @@ std::array<Eigen::Vector3d, 3> listed_corners(const SceneBvh& bvh, BvhTriangleRe
     listed[order >> 4 & 3] = Eigen::Vector3d(packet.c[0][lane], packet.c[1][lane], packet.c[2][lane]);
     return listed;
   });
-}
-
-// For a corner order byte of corner_orders (the listed places of the packet's corners
-// a, b, c in bits 0-1, 2-3, 4-5): which packet corner each listed corner is, and whether
-// the order is a rotation of the listed one (else a reflection). Looked up rather than
-// scattered through memory: a load right after stores to computed places stalls.
-struct ListedOrder {
-  std::uint8_t corner[3];
-  bool rotation;
-};
-constexpr std::array<ListedOrder, 64> make_listed_orders() {
-  std::array<ListedOrder, 64> table{};
-  for (int order = 0; order < 64; ++order) {
-    const int place[3] = {order & 3, order >> 2 & 3, order >> 4 & 3};
-    for (int corner = 0; corner < 3; ++corner)
-      if (place[corner] < 3) table[order].corner[place[corner]] = static_cast<std::uint8_t>(corner);
-    // A rotation keeps the cyclic order: each corner's place one after the last one's.
-    table[order].rotation = place[1] == (place[0] + 1) % 3 && place[2] == (place[1] + 1) % 3;
-  }
-  return table;
-}
-constexpr std::array<ListedOrder, 64> listed_orders = make_listed_orders();
-
-Eigen::Vector2d hit_barycentrics(const SceneBvh& bvh, const BvhTriangleRef& ref, const Ray& ray) {
-  // triangle_barycentrics shears the listed corners exactly as the leaf test shears the
-  // packet's (the same axes, shears and operations), so its edge functions are the
-  // test's, each weighing the same corner: the very same expression when the packet's
-  // order is a rotation of the listed one. When it is a reflection, each is the other
-  // product minus the first, the exact negation of the test's (x - y = -(y - x) in
-  // IEEE arithmetic), and so is their sum: the quotients are the same. But a zero
-  // edge function is +0 both ways, so its quotient's sign would flip: then the corners
-  // are sheared again. The sum and the divisions are triangle_barycentrics' own, in the
-  // listed order.
-  if (ref.edges_known) {
-    const std::size_t index = with_packets(bvh, [&](const auto* packets) {
-      return static_cast<std::size_t>(static_cast<decltype(packets)>(ref.packet) - packets) * bvh_packet_width +
-             static_cast<std::size_t>(ref.lane);
-    });
-    const ListedOrder& order = listed_orders[bvh.corner_orders[index] & 63];
-    const double* edges = ref.edges;
-    if (order.rotation || (edges[0] != 0 && edges[1] != 0 && edges[2] != 0)) {
-      const double listed_a = edges[order.corner[0]], listed_b = edges[order.corner[1]], listed_c = edges[order.corner[2]];
-      const double determinant = listed_a + listed_b + listed_c;
-      if (determinant == 0) return {0, 0};
-      return {listed_b / determinant, listed_c / determinant};
-    }
-  }
-  const auto corners = listed_corners(bvh, ref);
-  return triangle_barycentrics(corners[0], corners[1], corners[2], ray);
 }
 
 BvhOrigin make_bvh_origin(const SceneBvh& bvh, const Eigen::Vector3d& origin) {
@@ -638,26 +583,25 @@ void first_hits(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& origin
       continue;
     }
     trace_large_bundle(bvh, origin, rays.data() + first, from_origin, min_t, searches);
-    const void* previous_packet = nullptr;  // the previous ray's triangle (null: none)
-    int previous_lane = 0;
+    BvhTriangleRef previous;  // the previous ray's triangle (packet null: none)
     for (int r = 0; r < 16; ++r) {
       // Neighbouring pixels often hit the same triangle: the same corners give the same
       // normal bits, so the previous ray's normal is copied rather than recomputed.
       const Search& search = searches[r];
-      if (refs) write_ref(search, refs[first + r]);
-      const void* packet = search.found ? search.best_packet : nullptr;
-      if (packet != nullptr && packet == previous_packet && search.best_lane == previous_lane)
+      const BvhTriangleRef ref = ref_of(search);
+      if (refs) refs[first + r] = ref;
+      if (ref.packet != nullptr && ref.packet == previous.packet && ref.lane == previous.lane)
         hits[first + r] = Hit{search.best_object, search.best_triangle, search.best_t, hits[first + r - 1]->normal};
       else
         hits[first + r] = complete_search(scene, bvh, rays[first + r], search);
-      previous_packet = packet, previous_lane = search.best_lane;
+      previous = ref;
     }
   }
   for (; first + 4 <= rays.size(); first += 4) {
     trace_bundle(bvh, origin, {rays[first], rays[first + 1], rays[first + 2], rays[first + 3]}, min_t, searches);
     for (int r = 0; r < 4; ++r) {
       hits[first + r] = complete_search(scene, bvh, rays[first + r], searches[r]);
-      if (refs) write_ref(searches[r], refs[first + r]);
+      if (refs) refs[first + r] = ref_of(searches[r]);
     }
   }
   for (; first < rays.size(); ++first) {

@@ -94,15 +94,10 @@ struct Avx2LeafTest {
             _mm256_sub_pd(load_lanes(p.c[r.kz]), origin_z)};
   }
 
-  // Each lane's edge functions (u, v, w weigh the corners a, b, c), kept for the hits.
-  struct Edges {
-    __m256d u, v, w;
-  };
-
   // The rest of the watertight test on one packet, from its relative corners: each
-  // lane's t and edge functions, and the lanes whose triangle the ray hits at t >= min_t
-  // (a sphere lane's bit means nothing; unused lanes, three equal corners, are never hit).
-  unsigned hit_lanes(const RelativePacket& q, __m256d& t, Edges& edges) const {
+  // lane's t, and the lanes whose triangle the ray hits at t >= min_t (a sphere lane's
+  // bit means nothing; unused lanes, three equal corners, are never hit).
+  unsigned hit_lanes(const RelativePacket& q, __m256d& t) const {
     const __m256d zero = _mm256_setzero_pd();
     const __m256d shear_x = _mm256_broadcast_sd(&r.shear_x), shear_y = _mm256_broadcast_sd(&r.shear_y),
                   shear_z = _mm256_broadcast_sd(&r.shear_z), min_t_vector = _mm256_set1_pd(min_t);
@@ -118,7 +113,6 @@ struct Avx2LeafTest {
     const __m256d u = _mm256_sub_pd(_mm256_mul_pd(cx, by), _mm256_mul_pd(cy, bx));
     const __m256d v = _mm256_sub_pd(_mm256_mul_pd(ax, cy), _mm256_mul_pd(ay, cx));
     const __m256d w = _mm256_sub_pd(_mm256_mul_pd(bx, ay), _mm256_mul_pd(by, ax));
-    edges = {u, v, w};
     const __m256d negative = _mm256_or_pd(_mm256_or_pd(_mm256_cmp_pd(u, zero, _CMP_LT_OQ), _mm256_cmp_pd(v, zero, _CMP_LT_OQ)),
                                           _mm256_cmp_pd(w, zero, _CMP_LT_OQ));
     const __m256d positive = _mm256_or_pd(_mm256_or_pd(_mm256_cmp_pd(u, zero, _CMP_GT_OQ), _mm256_cmp_pd(v, zero, _CMP_GT_OQ)),
@@ -142,8 +136,7 @@ struct Avx2LeafTest {
   template <typename Packet>
   void test_relative(const Packet& p, const RelativePacket& q, bool spheres) const {
     __m256d t;
-    Edges edges;
-    unsigned mask = hit_lanes(q, t, edges);
+    unsigned mask = hit_lanes(q, t);
     if (spheres) {
       // Sphere lanes: their triangle result means nothing; ask intersect_sphere.
       for (int lane = 0; lane < bvh_packet_width; ++lane) {
@@ -155,15 +148,12 @@ struct Avx2LeafTest {
       }
     }
     if (mask == 0) return;
-    alignas(32) double ts[bvh_packet_width], us[bvh_packet_width], vs[bvh_packet_width], ws[bvh_packet_width];
+    alignas(32) double ts[bvh_packet_width];
     _mm256_store_pd(ts, t);
-    _mm256_store_pd(us, edges.u);
-    _mm256_store_pd(vs, edges.v);
-    _mm256_store_pd(ws, edges.w);
     while (mask != 0) {
       const int lane = __builtin_ctz(mask);
       mask &= mask - 1;
-      offer_with_edges(search, ts[lane], p.object[lane], p.triangle[lane], &p, lane, us[lane], vs[lane], ws[lane]);
+      offer(search, ts[lane], p.object[lane], p.triangle[lane], &p, lane);
     }
   }
 };
@@ -179,8 +169,7 @@ unsigned packet_hits_within(const Packet& packet, const Ray& ray, const Triangle
   Search unused;
   const Avx2LeafTest test(ray, triangle_ray, min_t, unused);
   __m256d t;
-  Avx2LeafTest::Edges edges;
-  const unsigned mask = test.hit_lanes(test.relative_packet(packet), t, edges);
+  const unsigned mask = test.hit_lanes(test.relative_packet(packet), t);
   if (mask == 0) return 0;
   const __m256d within = _mm256_cmp_pd(t, _mm256_set1_pd(max_t), _CMP_LE_OQ);
   return mask & static_cast<unsigned>(_mm256_movemask_pd(within));

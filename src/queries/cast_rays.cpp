@@ -118,13 +118,12 @@ class GroupTracer {
         store(scene_, bvh_, batch_, k, rays_[r], complete_hit(scene_, rays_[r], *hit), refs_[r], out_);
       return;
     }
-    const Eigen::Vector2d uv = hit_barycentrics(bvh_, refs_[r], rays_[r]);
-    if constexpr (std::is_same_v<FirstHit, Hit>) {
+    const auto corners = listed_corners(bvh_, refs_[r]);
+    const Eigen::Vector2d uv = triangle_barycentrics(corners[0], corners[1], corners[2], rays_[r]);
+    if constexpr (std::is_same_v<FirstHit, Hit>)
       store_hit(k, hit->t, hit->object, hit->triangle, uv, hit->normal, out_);
-    } else {
-      const auto corners = listed_corners(bvh_, refs_[r]);
+    else
       store_hit(k, hit->t, hit->object, hit->triangle, uv, triangle_normal(corners[0], corners[1], corners[2]), out_);
-    }
   }
 
   const Scene& scene_;

@@ -16,7 +16,6 @@
 #include <Eigen/Geometry>
 
 #include "bvh/bvh_traverse_kernel.h"
-#include "raycast/barycentric.h"
 #include "raycast/bvh.h"
 #include "raycast/first_hit.h"
 #include "raycast/mesh_gen.h"
@@ -209,75 +208,6 @@ TEST(CornerOrder, BvhGivesTheSameHitsAndTBitsForAllSixOrders) {
   detail::set_wide_leaf_policy(detail::WideLeafPolicy::adaptive);
   detail::limit_traversal_kernel(detail::TraversalKernel::avx512);
   EXPECT_GT(hits, 6 * 4500);
-}
-
-// hit_barycentrics (the walk's edge functions, mapped to the listed order) is
-// triangle_barycentrics on the scene's listed corners, bit for bit: for all six corner
-// orders, double and float corners, arbitrary rays and bundles from one eye, rays
-// aimed at insides, edges and corners (where edge functions are zero and a reflected
-// order must shear the corners again), every kernel (the AVX2 leaf tests keep the edge
-// functions; the others do not, and the corners are sheared again).
-TEST(CornerOrder, HitBarycentricsAreTheListedCornersBarycentrics) {
-  std::vector<detail::TraversalKernel> kernels{detail::TraversalKernel::generic};
-  if (detail::traversal_kernel_available(detail::TraversalKernel::avx2)) kernels.push_back(detail::TraversalKernel::avx2);
-  if (detail::traversal_kernel_available(detail::TraversalKernel::avx512)) kernels.push_back(detail::TraversalKernel::avx512);
-  const testing::FloatCornersWheneverExact whenever_exact;  // float packets where every corner is a float
-  Mesh doubles = make_random_soup(1000, 23), floats = doubles;
-  for (Vector3d& v : floats.vertices) v = v.cast<float>().cast<double>();
-  std::mt19937_64 random(8);
-  std::uniform_real_distribution<double> coordinate(-0.5, 1.5);
-  int checked = 0, from_edges = 0, zero_edges = 0;
-  for (const Mesh* soup : {&doubles, &floats}) {
-    std::uniform_int_distribution<std::size_t> face(0, soup->triangles.size() - 1);
-    const Vector3d eye(0.5, 0.5, 3);
-    std::vector<Ray> rays, eye_rays;
-    for (int k = 0; k < 4000; ++k) {
-      const auto& f = soup->triangles[face(random)];
-      const std::array<Vector3d, 3> corner{soup->vertices[f[0]], soup->vertices[f[1]], soup->vertices[f[2]]};
-      const Vector3d origin(coordinate(random), coordinate(random), coordinate(random));
-      rays.push_back({origin, aim_point(corner, k, random) - origin});
-      eye_rays.push_back({eye, aim_point(corner, k, random) - eye});
-    }
-    for (const auto& order : corner_orders) {
-      Scene scene;
-      scene.objects = {soup_in_order(*soup, order)};
-      const SceneBvh bvh = build_scene_bvh(scene);
-      const Mesh& mesh = std::get<Mesh>(scene.objects[0]);
-      const BvhOrigin origin = make_bvh_origin(bvh, eye);
-      const std::vector<double> min_t(rays.size(), 0.0);
-      for (const auto kernel : kernels) {
-        detail::limit_traversal_kernel(kernel);
-        detail::set_wide_leaf_policy(detail::WideLeafPolicy::always);
-        std::vector<std::optional<PreliminaryHit>> found(rays.size());
-        std::vector<std::optional<Hit>> bundled(eye_rays.size());
-        std::vector<BvhTriangleRef> refs(rays.size()), eye_refs(eye_rays.size());
-        intersect_scene_bvh(bvh, rays, min_t, found, refs);
-        first_hits_bvh(scene, bvh, origin, eye_rays, 0, bundled, eye_refs);
-        const auto check = [&](const Ray& ray, int triangle, const BvhTriangleRef& ref, std::size_t k) {
-          if (ref.packet == nullptr) return;
-          const auto& f = mesh.triangles[static_cast<std::size_t>(triangle)];
-          const Eigen::Vector2d expected = triangle_barycentrics(mesh.vertices[f[0]], mesh.vertices[f[1]], mesh.vertices[f[2]], ray);
-          const Eigen::Vector2d actual = hit_barycentrics(bvh, ref, ray);
-          ++checked;
-          from_edges += ref.edges_known;
-          zero_edges += ref.edges_known && (ref.edges[0] == 0 || ref.edges[1] == 0 || ref.edges[2] == 0);
-          ASSERT_EQ(bits(actual.x()), bits(expected.x())) << "ray " << k << " order " << order[0] << order[1] << order[2];
-          ASSERT_EQ(bits(actual.y()), bits(expected.y())) << "ray " << k << " order " << order[0] << order[1] << order[2];
-        };
-        for (std::size_t k = 0; k < rays.size(); ++k)
-          if (found[k]) check(rays[k], found[k]->triangle, refs[k], k);
-        for (std::size_t k = 0; k < eye_rays.size(); ++k)
-          if (bundled[k]) check(eye_rays[k], bundled[k]->triangle, eye_refs[k], k);
-      }
-    }
-  }
-  detail::set_wide_leaf_policy(detail::WideLeafPolicy::adaptive);
-  detail::limit_traversal_kernel(detail::TraversalKernel::avx512);
-  EXPECT_GT(checked, 2 * 6 * 4000);
-  if (kernels.size() > 1) {
-    EXPECT_GT(from_edges, 2 * 6 * 2000);  // the AVX2 leaf tests kept them
-    EXPECT_GT(zero_edges, 500);           // rays through edges and corners
-  }
 }
 
 Scene facing_camera(std::vector<Object> objects) {
