@@ -232,7 +232,7 @@ void walk(const SceneBvh& bvh, const Ray& ray, double min_t, const TriangleRay& 
           const BoxRay& box_ray) {
 #ifdef RAYCAST_HAVE_SIMD_KERNELS
   if (chosen_kernel() != TraversalKernel::generic) {
-    detail::traverse_avx2(bvh, ray, triangle_ray, min_t, search, box_ray, detail::walks_wait_for_memory(bvh));
+    detail::traverse_avx2(bvh, ray, triangle_ray, min_t, search, box_ray);
     return;
   }
 #endif
@@ -322,8 +322,7 @@ void walk_batch_avx2(const SceneBvh& bvh, std::span<const Ray> rays, std::span<c
     } else {
       for (int w = 0; w < walking; ++w) {
         const int s = walk_slots[w];
-        detail::traverse_avx2(bvh, chunk_rays[s], triangle_rays[s], chunk_min_t[s], searches[s], box_rays[s],
-                              /*prefetch=*/false);  // (a cached tree: not interleave)
+        detail::traverse_avx2(bvh, chunk_rays[s], triangle_rays[s], chunk_min_t[s], searches[s], box_rays[s]);
       }
     }
     for (int s = 0; s < n; ++s) {

@@ -187,14 +187,9 @@ unsigned packet_hits_within_avx2(const BvhFloatPacket& packet, const Ray& ray, c
 }
 
 void traverse_avx2(const SceneBvh& bvh, const Ray& ray, const TriangleRay& triangle_ray, double min_t,
-                   Search& search, const BoxRay& box_ray, bool prefetch) {
+                   Search& search, const BoxRay& box_ray) {
   with_packets(bvh, [&](const auto* packets) {
-    const Avx2BoxTest box_test(box_ray);
-    const Avx2LeafTest leaf_test(ray, triangle_ray, min_t, search);
-    if (prefetch)
-      traverse_with<true>(bvh, packets, search, box_test, leaf_test);
-    else
-      traverse_with<false>(bvh, packets, search, box_test, leaf_test);
+    traverse_with(bvh, packets, search, Avx2BoxTest(box_ray), Avx2LeafTest(ray, triangle_ray, min_t, search));
   });
 }
 
@@ -584,13 +579,11 @@ struct SharedSlabTest {
 // rays that do not enter it, which therefore never open it) and is opened for the
 // rays whose best hit does not rule it out; leaves are tested at once for those rays.
 // Nodes are opened with slab_test when the rays share slabs, else with each ray's
-// own box_tests (exactly one of the two is given). A child left waiting is asked for
-// early only on a tree whose walks wait for memory: on a cached tree that is work for nothing.
+// own box_tests (exactly one of the two is given).
 template <int bundle_size, typename Packet, typename LeafTest>
 void walk_bundle(const SceneBvh& bvh, const Packet* packets, const Search* searches,
                  const SharedSlabTest<(bundle_size + 7) / 8>* slab_test, const Avx2BoxTest* box_tests,
                  const LeafTest& leaf_test) {
-  const bool prefetch = walks_wait_for_memory(bvh);
   constexpr int groups = (bundle_size + 7) / 8, lanes = 8 * groups;
   const __m256 infinity = _mm256_set1_ps(std::numeric_limits<float>::infinity());
   const __m256 largest_limit = _mm256_set1_ps(std::numeric_limits<float>::max());
@@ -633,7 +626,7 @@ void walk_bundle(const SceneBvh& bvh, const Packet* packets, const Search* searc
     low = _mm_min_ps(low, _mm_movehl_ps(low, low));
     low = _mm_min_ss(low, _mm_movehdup_ps(low));
     item.child = current.child[slot], item.count = current.count[slot], item.key = _mm_cvtss_f32(low);
-    if (prefetch) prefetch_child(nodes, packets, item.child, item.count);
+    prefetch_child(nodes, packets, item.child, item.count);
     int k = size++;
     while (k > first && stack[k - 1].key < item.key) {
       stack[k] = stack[k - 1];

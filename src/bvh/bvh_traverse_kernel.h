@@ -136,10 +136,10 @@ inline void prefetch_child(const BvhNode* nodes, const Packet* packets, std::int
 }
 
 // Pushes the children of `current` in mask onto the stack, sorted by their entry t
-// above the entries already there (nearest on top), and with prefetch asks for each one's memory.
+// above the entries already there (nearest on top), and asks for each one's memory.
 template <typename Packet>
 inline void push_live_children(const BvhNode& current, unsigned mask, const float* entries, StackEntry* stack,
-                               int& size, const BvhNode* nodes, const Packet* packets, bool prefetch = true) {
+                               int& size, const BvhNode* nodes, const Packet* packets) {
   const int first = size;
   while (mask != 0) {
     const int slot = __builtin_ctz(mask);
@@ -152,7 +152,7 @@ inline void push_live_children(const BvhNode& current, unsigned mask, const floa
     }
     stack[k] = {current.child[slot], current.count[slot], entry};
     // A waiting sibling is often opened (or its leaf tested) soon: fetch it meanwhile.
-    if (prefetch) prefetch_child(nodes, packets, current.child[slot], current.count[slot]);
+    prefetch_child(nodes, packets, current.child[slot], current.count[slot]);
   }
 }
 
@@ -160,8 +160,7 @@ inline void push_live_children(const BvhNode& current, unsigned mask, const floa
 // bit mask of live children and writes their entry t; LeafTest(first, count) tests
 // a leaf's packets (of the tree's packet type, from packets). Live children are
 // visited nearest first; a waiting child is dropped when its entry exceeds the best hit.
-// With prefetch, each node's children and every child left waiting are asked for early.
-template <bool prefetch = true, typename Packet, typename BoxTest, typename LeafTest>
+template <typename Packet, typename BoxTest, typename LeafTest>
 inline void traverse_with(const SceneBvh& bvh, const Packet* packets, Search& search, const BoxTest& box_test,
                           const LeafTest& leaf_test) {
   TraversalStack<StackEntry, 192> stack_room(bvh);
@@ -174,7 +173,7 @@ inline void traverse_with(const SceneBvh& bvh, const Packet* packets, Search& se
     alignas(32) float entries[bvh_width];
     // The children's line is read only after the box test: ask for it now, so that a
     // node not yet cached costs one wait rather than two in a row.
-    if constexpr (prefetch) __builtin_prefetch(nodes[node].child);
+    __builtin_prefetch(nodes[node].child);
     unsigned mask = box_test(nodes[node], search.best_threshold, entries);
     const BvhNode& current = nodes[node];
     StackEntry next{0, 0, 0};
@@ -185,7 +184,7 @@ inline void traverse_with(const SceneBvh& bvh, const Packet* packets, Search& se
         next = {current.child[slot], current.count[slot], entries[slot]};
       } else {
         // Push the live children sorted by entry, nearest on top, then take the top.
-        push_live_children(current, mask, entries, stack, size, nodes, packets, prefetch);
+        push_live_children(current, mask, entries, stack, size, nodes, packets);
         next = stack[--size];
       }
       descend = true;
@@ -303,11 +302,9 @@ void test_shared_corner_leaf_avx512(const BvhPacket* first, std::uint32_t count,
 void test_shared_corner_leaf_avx512(const BvhFloatPacket* first, std::uint32_t count, unsigned active,
                                     const SharedCornerRays& rays, Search* searches);
 
-// The walk with 8-wide AVX2 box tests (only call when the CPU has AVX2). prefetch: ask
-// early for the children it leaves waiting, which pays only on a tree whose walks wait
-// for memory (walks_wait_for_memory); on a cached tree it is work for nothing.
+// The walk with 8-wide AVX2 box tests (only call when the CPU has AVX2).
 void traverse_avx2(const SceneBvh& bvh, const Ray& ray, const TriangleRay& triangle_ray, double min_t,
-                   Search& search, const BoxRay& box_ray, bool prefetch);
+                   Search& search, const BoxRay& box_ray);
 
 // The lanes of packet (bit k: lane k) whose triangle the exact test hits at t in
 // [min_t, max_t] (the leaf tests' t bits; sphere lanes' bits mean nothing, unused lanes
