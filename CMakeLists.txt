@@ -12,6 +12,9 @@ option(RAYCAST_BUILD_TESTS "Build the tests" ${PROJECT_IS_TOP_LEVEL})
 option(RAYCAST_WARNINGS_AS_ERRORS "Treat warnings as errors" OFF)
 option(RAYCAST_BUILD_BENCH "Build the benchmark (raycast_bench; Embree 3 columns when found)" ${PROJECT_IS_TOP_LEVEL})
 option(RAYCAST_BUILD_FUZZERS "Build the libFuzzer targets (needs clang)" OFF)
+# Extra options for the tests' own code (the sanitizer preset builds it at -O1 -g1: its
+# heavy work is in the library, and the tests' files are the slowest to compile there).
+set(RAYCAST_TEST_COMPILE_OPTIONS "" CACHE STRING "Extra compile options for the tests' own files")
 option(RAYCAST_BUILD_PYTHON "Build the Python extension module (nanobind; pip install . sets it)" OFF)
 if(RAYCAST_BUILD_PYTHON)
   # The library is linked into a shared extension module.

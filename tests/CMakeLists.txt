@@ -28,7 +28,7 @@ add_executable(raycast_tests
   support/closed_shapes.cpp
   support/test_support.cpp
 )
-target_compile_options(raycast_tests PRIVATE ${RAYCAST_COMPILE_OPTIONS})
+target_compile_options(raycast_tests PRIVATE ${RAYCAST_COMPILE_OPTIONS} ${RAYCAST_TEST_COMPILE_OPTIONS})
 # The tests' shared helpers ("support/..."), and the library's private headers, for the
 # tests that check the fast path's parts ("bvh/...").
 target_include_directories(raycast_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/src)

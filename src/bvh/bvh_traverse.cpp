@@ -291,10 +291,30 @@ void walk_batch_avx2(const SceneBvh& bvh, std::span<const Ray> rays, std::span<c
   // incoherent rays into a small scene, never reach a walk).
   constexpr int group = 128;
   static_assert(group % 4 == 0);
+  // In a scene without planes, a ray that misses the tree's bounds misses everything:
+  // such rays (most incoherent rays into a small scene) are dropped before any set-up,
+  // four at a time, and the rest gathered in order; slot s is then ray live_of[s].
+  const bool cull = bvh.planes.empty();
   for (std::size_t first = 0; first < rays.size(); first += group) {
-    const int n = static_cast<int>(std::min<std::size_t>(group, rays.size() - first));
+    const int chunk_size = static_cast<int>(std::min<std::size_t>(group, rays.size() - first));
+    int n = chunk_size;  // the slots: the chunk's rays, or those the cull keeps
     const Ray* chunk_rays = rays.data() + first;
     const double* chunk_min_t = min_t.data() + first;
+    Ray live_rays[group];
+    double live_min_t[group];
+    int live_of[group];
+    if (cull) {
+      int live = 0, s = 0;
+      for (; s + 4 <= n; s += 4) {
+        const unsigned meeting = detail::four_may_meet_tree_avx2(bounds, chunk_rays + s, chunk_min_t + s);
+        for (int r = 0; r < 4; ++r) live_of[live] = s + r, live += meeting >> r & 1;  // branch-free, as below
+      }
+      for (; s < n; ++s) live_of[live++] = s;
+      for (int l = 0; l < live; ++l) live_rays[l] = chunk_rays[live_of[l]], live_min_t[l] = chunk_min_t[live_of[l]];
+      n = live;
+      chunk_rays = live_rays;
+      chunk_min_t = live_min_t;
+    }
     TriangleRay triangle_rays[group];
     BoxRay box_rays[group];
     Search searches[group];
@@ -325,10 +345,22 @@ void walk_batch_avx2(const SceneBvh& bvh, std::span<const Ray> rays, std::span<c
         detail::traverse_avx2(bvh, chunk_rays[s], triangle_rays[s], chunk_min_t[s], searches[s], box_rays[s]);
       }
     }
+    // Each slot's result in its ray's place; the rays dropped before the set-up miss.
+    std::size_t next = first;  // the chunk's first ray without its result yet
+    const auto misses_until = [&](std::size_t end) {
+      for (; next < end; ++next) {
+        hits[next] = std::nullopt;
+        if (refs) refs[next] = BvhTriangleRef{};
+      }
+    };
     for (int s = 0; s < n; ++s) {
-      hits[first + static_cast<std::size_t>(s)] = result_of(searches[s]);
-      if (refs) refs[first + static_cast<std::size_t>(s)] = ref_of(searches[s]);
+      const std::size_t k = first + static_cast<std::size_t>(cull ? live_of[s] : s);
+      misses_until(k);
+      hits[k] = result_of(searches[s]);
+      if (refs) refs[k] = ref_of(searches[s]);
+      next = k + 1;
     }
+    misses_until(first + static_cast<std::size_t>(chunk_size));
   }
 }
 #endif

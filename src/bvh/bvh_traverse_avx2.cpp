@@ -953,6 +953,38 @@ bool prepare_four_rays_avx2(const SceneBvh& bvh, const TreeBounds& bounds, const
   return true;
 }
 
+unsigned four_may_meet_tree_avx2(const TreeBounds& bounds, const Ray* rays, const double* min_t) {
+  // Why the cull is sound. Each slab value (bound - o) * (1 / d) is computed with three
+  // roundings, so it is within 3u (u = 2^-53) of its value relative to itself; the
+  // values stay finite and normal-range for directions in [2^-500, 2^500] per
+  // component and origins, bounds and min_t below 2^500 (subnormal products err by
+  // 2^-1074 at most, which the absolute term covers). The entry (the largest near value
+  // and min_t, which is exact) and the exit (the smallest far value) inherit those bounds.
+  // A ray that meets the tree at some t >= min_t has true entry <= t <= true exit, so
+  // computed entry - exit <= 3u (|entry| + |exit|), far below the slack: it stays.
+  const __m256d sign = _mm256_set1_pd(-0.0), tiny = _mm256_set1_pd(0x1p-500), huge = _mm256_set1_pd(0x1p500);
+  const __m256d low_t = _mm256_loadu_pd(min_t);
+  __m256d checked = _mm256_and_pd(_mm256_cmp_pd(low_t, _mm256_setzero_pd(), _CMP_GE_OQ), _mm256_cmp_pd(low_t, huge, _CMP_LE_OQ));
+  __m256d entry = low_t, exit = _mm256_set1_pd(std::numeric_limits<double>::infinity());
+  for (int axis = 0; axis < 3; ++axis) {
+    const __m256d o = origins_along(rays, axis), d = directions_along(rays, axis);
+    const __m256d abs_d = _mm256_andnot_pd(sign, d);
+    checked = _mm256_and_pd(checked, _mm256_and_pd(_mm256_cmp_pd(abs_d, tiny, _CMP_GE_OQ), _mm256_cmp_pd(abs_d, huge, _CMP_LE_OQ)));
+    checked = _mm256_and_pd(checked, _mm256_cmp_pd(_mm256_andnot_pd(sign, o), huge, _CMP_LE_OQ));
+    const __m256d inverse = _mm256_div_pd(_mm256_set1_pd(1.0), d);
+    const __m256d t_lower = _mm256_mul_pd(_mm256_sub_pd(_mm256_set1_pd(bounds.lower[axis]), o), inverse);
+    const __m256d t_upper = _mm256_mul_pd(_mm256_sub_pd(_mm256_set1_pd(bounds.upper[axis]), o), inverse);
+    entry = _mm256_max_pd(entry, _mm256_min_pd(t_lower, t_upper));
+    exit = _mm256_min_pd(exit, _mm256_max_pd(t_lower, t_upper));
+  }
+  // (Checked lanes hold finite values only; the others are kept whatever they hold.)
+  const __m256d slack = _mm256_add_pd(
+      _mm256_mul_pd(_mm256_set1_pd(0x1p-40), _mm256_add_pd(_mm256_andnot_pd(sign, entry), _mm256_andnot_pd(sign, exit))),
+      _mm256_set1_pd(0x1p-900));
+  const __m256d misses = _mm256_and_pd(checked, _mm256_cmp_pd(_mm256_sub_pd(entry, exit), slack, _CMP_GT_OQ));
+  return static_cast<unsigned>(~_mm256_movemask_pd(misses)) & 0xfu;
+}
+
 void nearest_planes_avx2(const SceneBvh& bvh, const Ray* rays, const double* min_t, std::optional<PreliminaryHit>* hits) {
   const __m256d dx = directions_along(rays, 0);
   const __m256d dy = directions_along(rays, 1);

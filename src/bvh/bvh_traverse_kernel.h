@@ -360,6 +360,12 @@ inline TreeBounds tree_bounds(const SceneBvh& bvh) {
 bool prepare_four_rays_avx2(const SceneBvh& bvh, const TreeBounds& bounds, const Ray* rays, const double* min_t,
                             TriangleRay* triangle_rays, Search* searches, BoxRay* box_rays, unsigned& entering);
 
+// Which of four rays may meet the tree's bounds at some t >= min_t (bit r: ray r), by a
+// slab test in double with a slack far above its rounding errors, before any set-up
+// (AVX2 only). A ray it leaves out meets no primitive of the tree; a ray with a tiny,
+// huge or non-finite value (where the slack argument does not hold) is always in.
+unsigned four_may_meet_tree_avx2(const TreeBounds& bounds, const Ray* rays, const double* min_t);
+
 // The first hits of four rays (any origins, directions and min_t) in a scene of planes
 // alone, side by side (AVX2 only): for each, intersect_plane on every plane, the nearest
 // kept and the lower object on equal t, as intersect_scene_bvh finds it.

@@ -48,14 +48,16 @@ using testing::same_hit;
 
 // Compares the fast path, one ray at a time and in bundles of four consecutive
 // rays (normals from the scene), and through first_hits_bvh in runs of 16, 4 and 1,
-// with the exact path on every ray; returns the number of rays that hit
-// something. The paths run in parallel over the rays; the comparison is serial.
+// with the exact path on every ray (on every reference_stride()-th ray, and the fast
+// paths with each other on the rest); returns the number of rays that hit something.
+// The paths run in parallel over the rays; the comparison is serial.
 int expect_same_hits(const Scene& scene, const SceneBvh& bvh, const std::vector<Ray>& rays,
                      double min_t, const std::string& what) {
+  const std::size_t stride = testing::reference_stride();
   std::vector<std::optional<Hit>> expected(rays.size()), actual(rays.size()), bundled(rays.size()),
       completed(rays.size());
   tbb::parallel_for(std::size_t{0}, rays.size(), [&](std::size_t k) {
-    expected[k] = first_hit(scene, rays[k], min_t);
+    if (k % stride == 0) expected[k] = first_hit(scene, rays[k], min_t);
     if (const auto fast = intersect_scene_bvh(bvh, rays[k], min_t)) actual[k] = complete_hit(scene, rays[k], *fast);
   });
   tbb::parallel_for(std::size_t{0}, rays.size() / 4, [&](std::size_t group) {
@@ -89,6 +91,8 @@ int expect_same_hits(const Scene& scene, const SceneBvh& bvh, const std::vector<
   }
   int hits = 0, failures = 0;
   for (std::size_t k = 0; k < rays.size() && failures < 5; ++k) {
+    // Off the stride, the one-ray walk stands in for the reference (and is compared with it on it).
+    if (k % stride != 0) expected[k] = actual[k];
     if (!same_hit(expected[k], bundled[k])) {
       ++failures;
       ADD_FAILURE() << what << ": ray " << k << " in a bundle of four: exact " << describe(expected[k])
@@ -385,6 +389,87 @@ Mesh box_mesh(const Vector3d& low, const Vector3d& high) {
   mesh.triangles = {{0, 2, 1}, {1, 2, 3}, {4, 5, 6}, {5, 7, 6}, {0, 1, 4}, {1, 5, 4},
                     {2, 6, 3}, {3, 6, 7}, {0, 4, 2}, {2, 4, 6}, {1, 3, 5}, {3, 7, 5}};
   return mesh;
+}
+
+// The batch form drops, before any set-up, the rays of a plane-free scene that surely
+// miss the tree's bounds (detail::four_may_meet_tree_avx2). Here the bounds are a box
+// whose corners are floats, and the scene the closed box mesh on them, so that a ray
+// meets the box at some t >= min_t exactly when the exact loop finds the mesh there
+// (the tree's own bounds are a float step wider: they drop fewer). Rays aimed at its
+// corners, edges and faces, exactly or nudged by 1e-15 to 1e-3, from outside and
+// inside, with min_t before, at and beyond the target, and directions with zero, tiny
+// and huge components: no ray the exact loop finds a hit for may be dropped, and every
+// ray gets first_hit's answer through the batch form.
+TEST(Bvh, BatchFormDropsOnlyRaysThatMissTheTree) {
+  if (!detail::traversal_kernel_available(detail::TraversalKernel::avx2)) GTEST_SKIP() << "no AVX2 on this CPU";
+  const Vector3d low(-1, -0.5, -0.25), high(1, 0.75, 0.875);
+  const Scene scene = scene_of({box_mesh(low, high)});
+  const SceneBvh bvh = build_scene_bvh(scene);
+  const detail::TreeBounds tree = detail::tree_bounds(bvh);
+  detail::TreeBounds bounds;
+  for (int axis = 0; axis < 3; ++axis) {
+    bounds.lower[axis] = static_cast<float>(low[axis]), bounds.upper[axis] = static_cast<float>(high[axis]);
+    ASSERT_LE(tree.lower[axis], bounds.lower[axis]);
+    ASSERT_GE(tree.upper[axis], bounds.upper[axis]);
+  }
+  std::mt19937_64 random(1729);
+  std::uniform_real_distribution<double> unit(0, 1);
+  const auto between = [&](double a, double b) { return a + (b - a) * unit(random); };
+  const int count = 40000;
+  std::vector<Ray> rays(count);
+  std::vector<double> min_t(count);
+  for (int k = 0; k < count; ++k) {
+    // A target on the box: a corner, a point on an edge or on a face.
+    Vector3d target;
+    const int free_axes = k % 3;  // 0: a corner, 1: an edge, 2: a face
+    const int first_free = static_cast<int>(random() % 3);
+    for (int axis = 0; axis < 3; ++axis) {
+      const bool free = free_axes > 0 && (axis == first_free || (free_axes == 2 && axis == (first_free + 1) % 3));
+      target[axis] = free ? between(low[axis], high[axis]) : (random() % 2 ? high[axis] : low[axis]);
+    }
+    if (k % 4 != 0) target += Vector3d(between(-1, 1), between(-1, 1), between(-1, 1)) * std::pow(10.0, between(-15, -3));
+    Vector3d origin;
+    for (int axis = 0; axis < 3; ++axis)
+      origin[axis] = k % 7 == 0 ? between(low[axis], high[axis]) : between(3 * low[axis] - 2 * high[axis], 3 * high[axis] - 2 * low[axis]);
+    Vector3d direction = target - origin;
+    switch (k % 11) {
+      case 0: direction[static_cast<int>(random() % 3)] = 0; break;                // along a face's plane, or parallel to it
+      case 1: direction[static_cast<int>(random() % 3)] = 0x1p-700; break;          // tiny: never dropped
+      case 2: direction *= 0x1p520; break;                                           // huge: never dropped
+      case 3: origin[static_cast<int>(random() % 3)] = random() % 2 ? low[0] : high[2]; break;  // on a bound's plane
+      default: break;
+    }
+    rays[k] = Ray{origin, direction};
+    const double choices[] = {0.0, 1.0, 1.0 - 1e-12, 1.0 + 1e-12, 0.5, 2.0};
+    min_t[k] = choices[random() % std::size(choices)];
+  }
+  std::vector<std::optional<PreliminaryHit>> found(count);
+  intersect_scene_bvh(bvh, rays, min_t, found);
+  int dropped = 0, kept = 0, kept_hits = 0, failures = 0;
+  for (int k = 0; k + 4 <= count && failures < 5; k += 4) {
+    const unsigned meeting = detail::four_may_meet_tree_avx2(bounds, &rays[k], &min_t[k]);
+    const unsigned meeting_tree = detail::four_may_meet_tree_avx2(tree, &rays[k], &min_t[k]);
+    for (int r = 0; r < 4; ++r) {
+      const std::optional<Hit> expected = first_hit(scene, rays[k + r], min_t[k + r]);
+      const bool kept_ray = (meeting >> r & 1) != 0 && (meeting_tree >> r & 1) != 0;
+      dropped += !kept_ray;
+      kept += kept_ray;
+      kept_hits += kept_ray && expected.has_value();
+      const auto& actual = found[k + r];
+      const bool same = expected.has_value() == actual.has_value() &&
+                        (!expected || (expected->triangle == actual->triangle && bits(expected->t) == bits(actual->t)));
+      if ((!kept_ray && expected) || !same) {
+        ++failures;
+        ADD_FAILURE() << "ray " << k + r << " from (" << rays[k + r].origin.transpose() << ") direction ("
+                      << rays[k + r].direction.transpose() << ") min_t " << min_t[k + r]
+                      << (kept_ray ? " kept" : " dropped") << ": exact " << describe(expected);
+      }
+    }
+  }
+  // Both verdicts, many times, and hits among the kept rays.
+  EXPECT_GT(dropped, count / 10);
+  EXPECT_GT(kept, count / 10);
+  EXPECT_GT(kept_hits, count / 20);
 }
 
 // Sixteen-ray bundles from one eye that surely miss the whole tree take only the planes
@@ -737,17 +822,19 @@ TEST(Bvh, SharedEyeBundles) {
   std::vector<Ray> rays = viewing_rays(scene.camera, 120, 68);
   const std::vector<Ray> elsewhere = random_rays(400, Vector3d(-3, -3, -3), Vector3d(3, 3, 3), nullptr, 11);
   rays.insert(rays.end(), elsewhere.begin(), elsewhere.end());
+  const std::size_t stride = testing::reference_stride();
   int failures = 0, plane_hits = 0;
   for (std::size_t k = 0; k + 4 <= rays.size() && failures < 5; k += 4) {
     const std::array<Ray, 4> four{rays[k], rays[k + 1], rays[k + 2], rays[k + 3]};
     const auto found = intersect_scene_bvh4(bvh, eye, four, 1.0);
     for (int r = 0; r < 4; ++r) {
+      plane_hits += found[r] && std::holds_alternative<Plane>(scene.objects[found[r]->object]);
+      if ((k + r) % stride != 0) continue;
       const auto expected = first_hit(scene, four[r], 1.0);
       bool same = expected.has_value() == found[r].has_value();
       if (same && expected) {
         same = expected->object == found[r]->object && expected->triangle == found[r]->triangle &&
                bits(expected->t) == bits(found[r]->t);
-        plane_hits += std::holds_alternative<Plane>(scene.objects[expected->object]);
       }
       if (!same) {
         ++failures;
@@ -801,13 +888,15 @@ TEST(Bvh, BatchFormWithOwnOriginsAndMinT) {
       intersect_scene_bvh(bvh, std::span(rays).subspan(first, size), std::span(min_t).subspan(first, size),
                           std::span(found).subspan(first, size));
     }
+    const std::size_t stride = testing::reference_stride();
     int failures = 0, plane_hits = 0, hits = 0;
     for (std::size_t k = 0; k < rays.size() && failures < 5; ++k) {
+      hits += found[k].has_value();
+      plane_hits += found[k] && std::holds_alternative<Plane>(scene.objects[found[k]->object]);
+      if (k % stride != 0) continue;
       const auto expected = first_hit(scene, rays[k], min_t[k]);
       bool same = expected.has_value() == found[k].has_value();
       if (same && expected) {
-        ++hits;
-        plane_hits += std::holds_alternative<Plane>(scene.objects[expected->object]);
         same = expected->object == found[k]->object && expected->triangle == found[k]->triangle &&
                bits(expected->t) == bits(found[k]->t);
       }
@@ -835,6 +924,8 @@ TEST(Bvh, PixelBlocksThroughFirstHits) {
       make_camera({0.3, -0.2, 2.5}, {-0.1, 0.05, -1}, {0, 1, 0}, 0.2, 3.2, 1.8),  // about 165 degrees wide
       make_camera({0, 0, 3}, {0, 0, -1}, {0, 1, 0}, 8, 1.6, 0.9),          // narrow: nearly parallel rays
       make_camera({0, 0, 2.5}, {0, 0, -1}, {1, 0, 0}, 1, 1.0, 1.0)};       // straight down -z, centred
+  const std::size_t stride = testing::reference_stride();
+  std::size_t block = 0;
   int hits = 0, failures = 0;
   for (const Camera& camera : cameras) {
     Scene scene = scene_of({knot, Plane{{0, 0, -1}, {0, 0, 1}}, Sphere{{0.4, 0.3, 0.2}, 0.25}});
@@ -848,11 +939,13 @@ TEST(Bvh, PixelBlocksThroughFirstHits) {
         for (int k = 0; k < 16; ++k) rays[k] = viewing_ray(camera, i0 + k / 4, j0 + k % 4, width, height);
         std::array<std::optional<Hit>, 16> found;
         first_hits_bvh(scene, bvh, eye, rays, 1.0, found);
+        ++block;
         for (int k = 0; k < 16 && failures < 5; ++k) {
+          hits += found[k].has_value();
+          if ((block + static_cast<std::size_t>(k)) % stride != 0) continue;  // a different pixel of the block each block
           const auto expected = first_hit(scene, rays[k], 1.0);
           bool same = expected.has_value() == found[k].has_value();
           if (same && expected) {
-            ++hits;
             same = expected->object == found[k]->object && expected->triangle == found[k]->triangle &&
                    bits(expected->t) == bits(found[k]->t);
             for (int axis = 0; axis < 3; ++axis)

@@ -153,11 +153,13 @@ TEST(CornerOrder, BvhGivesTheSameHitsAndTBitsForAllSixOrders) {
     eye_rays.push_back({eye, aim_point(corner, k % 3, random) - eye});
   }
 
+  // The exhaustive loop on every stride-th ray (every ray but in the sanitizer suite).
+  const std::size_t stride = testing::reference_stride();
   Scene listed_scene;
   listed_scene.objects = {soup};
   std::vector<std::optional<Hit>> listed(rays.size()), listed_eye(eye_rays.size());
-  for (std::size_t k = 0; k < rays.size(); ++k) listed[k] = first_hit(listed_scene, rays[k], 0);
-  for (std::size_t k = 0; k < eye_rays.size(); ++k) listed_eye[k] = first_hit(listed_scene, eye_rays[k], 0);
+  for (std::size_t k = 0; k < rays.size(); k += stride) listed[k] = first_hit(listed_scene, rays[k], 0);
+  for (std::size_t k = 0; k < eye_rays.size(); k += stride) listed_eye[k] = first_hit(listed_scene, eye_rays[k], 0);
 
   std::vector<detail::TraversalKernel> kernels{detail::TraversalKernel::generic};
   if (detail::traversal_kernel_available(detail::TraversalKernel::avx2)) kernels.push_back(detail::TraversalKernel::avx2);
@@ -169,8 +171,8 @@ TEST(CornerOrder, BvhGivesTheSameHitsAndTBitsForAllSixOrders) {
     const SceneBvh bvh = build_scene_bvh(scene);
     const BvhOrigin origin = make_bvh_origin(bvh, eye);
     std::vector<std::optional<Hit>> exact(rays.size()), exact_eye(eye_rays.size());
-    for (std::size_t k = 0; k < rays.size(); ++k) exact[k] = first_hit(scene, rays[k], 0);
-    for (std::size_t k = 0; k < eye_rays.size(); ++k) exact_eye[k] = first_hit(scene, eye_rays[k], 0);
+    for (std::size_t k = 0; k < rays.size(); k += stride) exact[k] = first_hit(scene, rays[k], 0);
+    for (std::size_t k = 0; k < eye_rays.size(); k += stride) exact_eye[k] = first_hit(scene, eye_rays[k], 0);
     for (const auto kernel : kernels) {
       detail::limit_traversal_kernel(kernel);
       detail::set_wide_leaf_policy(detail::WideLeafPolicy::always);  // reach the AVX-512 leaf test
@@ -180,6 +182,8 @@ TEST(CornerOrder, BvhGivesTheSameHitsAndTBitsForAllSixOrders) {
       for (std::size_t k = 0; k < rays.size() && failures < 5; ++k) {
         const auto found = intersect_scene_bvh(bvh, rays[k], 0);
         const std::optional<Hit> fast = found ? std::optional<Hit>(complete_hit(scene, rays[k], *found)) : std::nullopt;
+        hits += fast.has_value();
+        if (k % stride != 0) continue;
         // The same triangle and t bits as the listed order; the normal of this order's listing.
         const bool same_as_listed =
             exact[k].has_value() == listed[k].has_value() &&
@@ -189,9 +193,8 @@ TEST(CornerOrder, BvhGivesTheSameHitsAndTBitsForAllSixOrders) {
           ADD_FAILURE() << "ray " << k << " order " << order[0] << order[1] << order[2] << ": listed "
                         << describe(listed[k]) << ", exact " << describe(exact[k]) << ", fast " << describe(fast);
         }
-        hits += exact[k].has_value();
       }
-      for (std::size_t k = 0; k < eye_rays.size() && failures < 5; ++k) {
+      for (std::size_t k = 0; k < eye_rays.size() && failures < 5; k += stride) {
         const auto& hit = exact_eye[k];
         const bool same_as_listed =
             hit.has_value() == listed_eye[k].has_value() &&
@@ -222,9 +225,11 @@ Scene facing_camera(std::vector<Object> objects) {
 void expect_same_images_as_first_alone(const Scene& alone, const Scene& listed_again, const std::string& what) {
   for (const Accelerator accelerator : {Accelerator::bvh, Accelerator::exhaustive}) {
     RenderOptions options;
-    // (The exhaustive loop at a quarter of the pixels: it is the slow reference.)
-    options.width = accelerator == Accelerator::bvh ? 320 : 160;
-    options.height = accelerator == Accelerator::bvh ? 180 : 90;
+    // (The exhaustive loop at a quarter of the pixels: it is the slow reference. In the
+    // sanitizer suite, with a reference stride of 4, a sixteenth.)
+    const int shrink = static_cast<int>(std::sqrt(static_cast<double>(testing::reference_stride())));
+    options.width = accelerator == Accelerator::bvh ? 320 : 160 / shrink;
+    options.height = accelerator == Accelerator::bvh ? 180 : 90 / shrink;
     options.accelerator = accelerator;
     const Images expected = render(alone, options), actual = render(listed_again, options);
     const std::string name = what + (accelerator == Accelerator::bvh ? " (bvh)" : " (exhaustive)");

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <bit>
 #include <cstdint>
+#include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <random>
@@ -47,6 +48,22 @@ bool same_hit(const std::optional<Hit>& x, const std::optional<Hit>& y) {
   bool same = x->object == y->object && x->triangle == y->triangle && bits(x->t) == bits(y->t);
   for (int axis = 0; axis < 3; ++axis) same = same && bits(x->normal[axis]) == bits(y->normal[axis]);
   return same;
+}
+
+std::size_t reference_stride() {
+  static const std::size_t stride = [] {
+    const char* text = std::getenv("RAYCAST_TEST_REFERENCE_STRIDE");
+    if (text == nullptr || *text == '\0') return std::size_t{1};
+    char* end = nullptr;
+    const long value = std::strtol(text, &end, 10);
+    if (*end != '\0' || value < 1 || value > 1000) {
+      std::fprintf(stderr, "RAYCAST_TEST_REFERENCE_STRIDE: expected a whole number from 1 to 1000, got '%s'\n", text);
+      std::exit(2);
+    }
+    if (value > 1) std::fprintf(stderr, "(the exhaustive reference on one ray in %ld)\n", value);
+    return static_cast<std::size_t>(value);
+  }();
+  return stride;
 }
 
 namespace fs = std::filesystem;

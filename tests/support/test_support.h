@@ -1,6 +1,7 @@
 #pragma once
 // Helpers shared by the tests: where the course scenes are, reading PNGs, running the command.
 
+#include <cstddef>
 #include <filesystem>
 #include <optional>
 #include <string>
@@ -14,6 +15,14 @@ namespace raycast::testing {
 
 // The same hit or miss: object and triangle, and t and every normal component bit for bit.
 bool same_hit(const std::optional<Hit>& x, const std::optional<Hit>& y);
+
+// Every how many rays the fast path's tests also run the exhaustive reference (first_hit
+// over every object), from $RAYCAST_TEST_REFERENCE_STRIDE: 1 (every ray) unless set. The
+// sanitizer suite (`make asan`) sets 4, since under ASan the exhaustive loop takes most of
+// its time; every fast path still runs on every ray there and is compared with the others,
+// and the release suite compares every ray with the reference. Anything but a positive
+// integer stops the tests with a message.
+std::size_t reference_stride();
 
 // The mesh with every vertex coordinate rounded to the nearest float: a mesh whose
 // tree holds float corners (BvhFloatPacket), as meshes read from STL do.
