@@ -55,6 +55,7 @@ add_library(raycast
   # bvh/: the fast path: building and walking the BVH
   src/bvh/bvh_build.cpp
   src/bvh/bvh_collapse.cpp
+  src/bvh/bvh_memory.cpp
   src/bvh/bvh_refs.cpp
   src/bvh/bvh_sah.cpp
   src/bvh/bvh_traverse.cpp

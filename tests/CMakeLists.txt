@@ -10,6 +10,7 @@ add_executable(raycast_tests
   exact/triangle_test.cpp
   exact/watertight_test.cpp
   bvh/bvh_test.cpp
+  bvh/bvh_memory_test.cpp
   bvh/corner_order_test.cpp
   queries/crossings_test.cpp
   queries/ray_queries_test.cpp
