@@ -82,36 +82,18 @@ struct BvhPlane {
   std::int32_t object;
 };
 
-namespace detail {
-// Storage for the tree's big arrays (bvh_memory.cpp): from the heap below
-// huge_page_array_bytes; from there on mapped on its own, 2 MiB-aligned, with transparent
-// huge pages asked for (madvise) over its whole 2 MiB pages. A walk of a big tree reads
-// nodes and packets all over hundreds of megabytes, and with 4 KiB pages nearly every one
-// of those reads also misses the TLB (Embree asks for huge pages by default on Linux too).
-inline constexpr std::size_t huge_page_array_bytes = std::size_t{4} << 20;
-void* allocate_array(std::size_t bytes, std::size_t alignment);
-void free_array(void* storage, std::size_t bytes, std::size_t alignment) noexcept;
-}  // namespace detail
-
-// The allocator of the tree's big arrays. Its vectors leave new elements of trivial types
-// unwritten (default- rather than value-initialised): the build's big arrays are written
-// in parallel, and zeroing them first would be a serial pass over all their pages. Their
-// storage comes from detail::allocate_array (huge pages for the big ones).
+// An allocator whose vectors leave new elements of trivial types unwritten
+// (default- rather than value-initialised): the build's big arrays are written in
+// parallel, and zeroing them first would be a serial pass over all their pages.
 template <typename T>
-struct BigArrayAllocator : std::allocator<T> {
-  using value_type = T;
+struct DefaultInitAllocator : std::allocator<T> {
   template <typename U>
   struct rebind {
-    using other = BigArrayAllocator<U>;
+    using other = DefaultInitAllocator<U>;
   };
-  BigArrayAllocator() = default;
+  DefaultInitAllocator() = default;
   template <typename U>
-  BigArrayAllocator(const BigArrayAllocator<U>&) noexcept {}
-  T* allocate(std::size_t n) {
-    if (n > std::numeric_limits<std::size_t>::max() / sizeof(T)) throw std::bad_array_new_length();
-    return static_cast<T*>(detail::allocate_array(n * sizeof(T), alignof(T)));
-  }
-  void deallocate(T* storage, std::size_t n) noexcept { detail::free_array(storage, n * sizeof(T), alignof(T)); }
+  DefaultInitAllocator(const DefaultInitAllocator<U>&) noexcept {}
   template <typename U>
   void construct(U* place) noexcept(std::is_nothrow_default_constructible_v<U>) {
     ::new (static_cast<void*>(place)) U;
@@ -120,23 +102,57 @@ struct BigArrayAllocator : std::allocator<T> {
   void construct(U* place, Args&&... args) {
     ::new (static_cast<void*>(place)) U(std::forward<Args>(args)...);
   }
+};
+
+namespace detail {
+// Storage for the arrays that the walks read (bvh_memory.cpp): from the heap below
+// huge_page_array_bytes; from there on mapped on its own, 2 MiB-aligned, with transparent
+// huge pages asked for (madvise) over its whole 2 MiB pages. A walk of a big tree reads
+// nodes and packets all over hundreds of megabytes, and with 4 KiB pages nearly every one
+// of those reads also misses the TLB (Embree asks for huge pages by default on Linux too).
+inline constexpr std::size_t huge_page_array_bytes = std::size_t{4} << 20;
+void* allocate_walked_array(std::size_t bytes, std::size_t alignment);
+void free_walked_array(void* storage, std::size_t bytes, std::size_t alignment) noexcept;
+}  // namespace detail
+
+// DefaultInitAllocator for the arrays that the walks read (the nodes and the packets),
+// their storage from detail::allocate_walked_array: huge pages for the big ones. (Not for
+// the build's own arrays, read once or twice each: there the huge pages' first touch, a
+// whole 2 MiB zeroed at once and then written again from cold, cost more than they saved.)
+template <typename T>
+struct WalkedArrayAllocator : DefaultInitAllocator<T> {
+  using value_type = T;
   template <typename U>
-  bool operator==(const BigArrayAllocator<U>&) const noexcept {
+  struct rebind {
+    using other = WalkedArrayAllocator<U>;
+  };
+  WalkedArrayAllocator() = default;
+  template <typename U>
+  WalkedArrayAllocator(const WalkedArrayAllocator<U>&) noexcept {}
+  T* allocate(std::size_t n) {
+    if (n > std::numeric_limits<std::size_t>::max() / sizeof(T)) throw std::bad_array_new_length();
+    return static_cast<T*>(detail::allocate_walked_array(n * sizeof(T), alignof(T)));
+  }
+  void deallocate(T* storage, std::size_t n) noexcept {
+    detail::free_walked_array(storage, n * sizeof(T), alignof(T));
+  }
+  template <typename U>
+  bool operator==(const WalkedArrayAllocator<U>&) const noexcept {
     return true;
   }
 };
 
 // The acceleration structure of one scene.
 struct SceneBvh {
-  std::vector<BvhNode, BigArrayAllocator<BvhNode>> nodes;  // nodes[0] is the root; empty when nothing is bounded
+  std::vector<BvhNode, WalkedArrayAllocator<BvhNode>> nodes;  // nodes[0] is the root; empty when nothing is bounded
   // The tree's primitives, in leaf order, in one of two forms: float_packets when every
   // triangle corner is a float (meshes read from STL, PLY or float32 arrays; a sphere's
   // doubles are kept as bits) and the double packets would exceed 2 MiB (a core's L2,
   // where walks wait for memory), else packets (double corners). The other is empty;
   // with_packets hands the one in use to a walk.
-  std::vector<BvhPacket, BigArrayAllocator<BvhPacket>> packets;
-  std::vector<BvhFloatPacket, BigArrayAllocator<BvhFloatPacket>> float_packets;
-  std::vector<std::uint8_t, BigArrayAllocator<std::uint8_t>> corner_orders;  // per lane (4 packet + lane): how its listed corners were reordered
+  std::vector<BvhPacket, WalkedArrayAllocator<BvhPacket>> packets;
+  std::vector<BvhFloatPacket, WalkedArrayAllocator<BvhFloatPacket>> float_packets;
+  std::vector<std::uint8_t, DefaultInitAllocator<std::uint8_t>> corner_orders;  // per lane (4 packet + lane): how its listed corners were reordered
   std::size_t primitive_count = 0;        // boxed primitives in the packets
   std::vector<BvhPlane> planes;           // unbounded primitives, tested for every ray
   std::vector<BvhPrimitive> loose;        // bounded primitives tested for every ray (non-finite data),

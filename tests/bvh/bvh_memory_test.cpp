@@ -1,4 +1,4 @@
-// The tree's big arrays (BigArrayAllocator, detail::allocate_array): below 4 MiB from the
+// The arrays that the walks read (WalkedArrayAllocator, detail::allocate_walked_array): below 4 MiB from the
 // heap, from there on 2 MiB-aligned mappings of their own with huge pages asked for.
 
 #include <gtest/gtest.h>
@@ -35,21 +35,21 @@ std::string mapping_flags(const void* address) {
   return "";
 }
 
-TEST(BvhMemory, BigArraysHaveHugePagesAskedForAndSmallOnesComeFromTheHeap) {
+TEST(BvhMemory, BigWalkedArraysHaveHugePagesAskedForAndSmallOnesComeFromTheHeap) {
   if (!std::ifstream("/proc/self/smaps")) GTEST_SKIP() << "/proc/self/smaps is not readable here";
   // Big: 2 MiB-aligned, the advice given ("hg" in VmFlags), every element writable and kept.
-  std::vector<std::uint64_t, BigArrayAllocator<std::uint64_t>> big(3 * (detail::huge_page_array_bytes / 8) + 5);
+  std::vector<std::uint64_t, WalkedArrayAllocator<std::uint64_t>> big(3 * (detail::huge_page_array_bytes / 8) + 5);
   EXPECT_EQ(reinterpret_cast<std::uintptr_t>(big.data()) % two_mib, 0u);
   std::iota(big.begin(), big.end(), std::uint64_t{7});
   EXPECT_NE(mapping_flags(big.data()).find(" hg "), std::string::npos) << mapping_flags(big.data());
   EXPECT_EQ(big.back(), 7 + big.size() - 1);
   // Growing past the threshold moves the contents into such a mapping.
-  std::vector<std::uint64_t, BigArrayAllocator<std::uint64_t>> grown;
+  std::vector<std::uint64_t, WalkedArrayAllocator<std::uint64_t>> grown;
   for (std::uint64_t k = 0; k < detail::huge_page_array_bytes / 8 * 2; ++k) grown.push_back(k * 3);
   EXPECT_EQ(reinterpret_cast<std::uintptr_t>(grown.data()) % two_mib, 0u);
   for (std::size_t k = 0; k < grown.size(); k += 4099) ASSERT_EQ(grown[k], 3 * k);
   // Small: the heap, no advice.
-  std::vector<std::uint64_t, BigArrayAllocator<std::uint64_t>> small(detail::huge_page_array_bytes / 8 - 1, 1);
+  std::vector<std::uint64_t, WalkedArrayAllocator<std::uint64_t>> small(detail::huge_page_array_bytes / 8 - 1, 1);
   EXPECT_EQ(mapping_flags(small.data()).find(" hg "), std::string::npos);
   // A big tree's nodes and packets are such arrays.
   Scene scene;
