@@ -82,18 +82,50 @@ struct BvhPlane {
   std::int32_t object;
 };
 
+namespace detail {
+// Storage for the arrays that the walks read (bvh_memory.cpp): from the heap below
+// huge_page_array_bytes; from there on mapped on its own, 2 MiB-aligned, with transparent
+// huge pages asked for (madvise) over its whole 2 MiB pages. A walk of a big tree reads
+// nodes and packets all over hundreds of megabytes, and with 4 KiB pages nearly every one
+// of those reads also misses the TLB (Embree asks for huge pages by default on Linux too).
+// (Not for the build's own arrays, read once or twice each: there the huge pages' first
+// touch, a whole 2 MiB zeroed at once and then written again from cold, cost more than
+// they saved.)
+inline constexpr std::size_t huge_page_array_bytes = std::size_t{4} << 20;
+struct WalkedArrayStorage {
+  static void* allocate(std::size_t bytes, std::size_t alignment);
+  static void free(void* storage, std::size_t bytes, std::size_t alignment) noexcept;
+};
+}  // namespace detail
+
 // An allocator whose vectors leave new elements of trivial types unwritten
 // (default- rather than value-initialised): the build's big arrays are written in
 // parallel, and zeroing them first would be a serial pass over all their pages.
-template <typename T>
+// Storage, when given, says where the arrays live (else std::allocator's heap).
+template <typename T, typename Storage = void>
 struct DefaultInitAllocator : std::allocator<T> {
+  using value_type = T;
   template <typename U>
   struct rebind {
-    using other = DefaultInitAllocator<U>;
+    using other = DefaultInitAllocator<U, Storage>;
   };
   DefaultInitAllocator() = default;
   template <typename U>
-  DefaultInitAllocator(const DefaultInitAllocator<U>&) noexcept {}
+  DefaultInitAllocator(const DefaultInitAllocator<U, Storage>&) noexcept {}
+  T* allocate(std::size_t n) {
+    if constexpr (std::is_void_v<Storage>) {
+      return std::allocator<T>::allocate(n);
+    } else {
+      if (n > std::numeric_limits<std::size_t>::max() / sizeof(T)) throw std::bad_array_new_length();
+      return static_cast<T*>(Storage::allocate(n * sizeof(T), alignof(T)));
+    }
+  }
+  void deallocate(T* storage, std::size_t n) noexcept {
+    if constexpr (std::is_void_v<Storage>)
+      std::allocator<T>::deallocate(storage, n);
+    else
+      Storage::free(storage, n * sizeof(T), alignof(T));
+  }
   template <typename U>
   void construct(U* place) noexcept(std::is_nothrow_default_constructible_v<U>) {
     ::new (static_cast<void*>(place)) U;
@@ -102,45 +134,16 @@ struct DefaultInitAllocator : std::allocator<T> {
   void construct(U* place, Args&&... args) {
     ::new (static_cast<void*>(place)) U(std::forward<Args>(args)...);
   }
-};
-
-namespace detail {
-// Storage for the arrays that the walks read (bvh_memory.cpp): from the heap below
-// huge_page_array_bytes; from there on mapped on its own, 2 MiB-aligned, with transparent
-// huge pages asked for (madvise) over its whole 2 MiB pages. A walk of a big tree reads
-// nodes and packets all over hundreds of megabytes, and with 4 KiB pages nearly every one
-// of those reads also misses the TLB (Embree asks for huge pages by default on Linux too).
-inline constexpr std::size_t huge_page_array_bytes = std::size_t{4} << 20;
-void* allocate_walked_array(std::size_t bytes, std::size_t alignment);
-void free_walked_array(void* storage, std::size_t bytes, std::size_t alignment) noexcept;
-}  // namespace detail
-
-// DefaultInitAllocator for the arrays that the walks read (the nodes and the packets),
-// their storage from detail::allocate_walked_array: huge pages for the big ones. (Not for
-// the build's own arrays, read once or twice each: there the huge pages' first touch, a
-// whole 2 MiB zeroed at once and then written again from cold, cost more than they saved.)
-template <typename T>
-struct WalkedArrayAllocator : DefaultInitAllocator<T> {
-  using value_type = T;
   template <typename U>
-  struct rebind {
-    using other = WalkedArrayAllocator<U>;
-  };
-  WalkedArrayAllocator() = default;
-  template <typename U>
-  WalkedArrayAllocator(const WalkedArrayAllocator<U>&) noexcept {}
-  T* allocate(std::size_t n) {
-    if (n > std::numeric_limits<std::size_t>::max() / sizeof(T)) throw std::bad_array_new_length();
-    return static_cast<T*>(detail::allocate_walked_array(n * sizeof(T), alignof(T)));
-  }
-  void deallocate(T* storage, std::size_t n) noexcept {
-    detail::free_walked_array(storage, n * sizeof(T), alignof(T));
-  }
-  template <typename U>
-  bool operator==(const WalkedArrayAllocator<U>&) const noexcept {
+  bool operator==(const DefaultInitAllocator<U, Storage>&) const noexcept {
     return true;
   }
 };
+
+// The allocator of the arrays that the walks read (the nodes and the packets): huge pages
+// for the big ones.
+template <typename T>
+using WalkedArrayAllocator = DefaultInitAllocator<T, detail::WalkedArrayStorage>;
 
 // The acceleration structure of one scene.
 struct SceneBvh {

@@ -26,7 +26,7 @@ bool mapped_on_its_own(std::size_t bytes, std::size_t alignment) {
 
 }  // namespace
 
-void* allocate_walked_array(std::size_t bytes, std::size_t alignment) {
+void* WalkedArrayStorage::allocate(std::size_t bytes, std::size_t alignment) {
   if (!mapped_on_its_own(bytes, alignment)) return ::operator new(bytes, std::align_val_t{alignment});
   // A mapping of its own, given back whole when the array is freed (rather than left in
   // the heap): one huge page more than it needs, then the parts before the first
@@ -49,7 +49,7 @@ void* allocate_walked_array(std::size_t bytes, std::size_t alignment) {
   return storage;
 }
 
-void free_walked_array(void* storage, std::size_t bytes, std::size_t alignment) noexcept {
+void WalkedArrayStorage::free(void* storage, std::size_t bytes, std::size_t alignment) noexcept {
   if (!mapped_on_its_own(bytes, alignment)) return ::operator delete(storage, std::align_val_t{alignment});
   munmap(storage, whole_pages(bytes));
 }

@@ -1,4 +1,4 @@
-// The arrays that the walks read (WalkedArrayAllocator, detail::allocate_walked_array): below 4 MiB from the
+// The arrays that the walks read (WalkedArrayAllocator, detail::WalkedArrayStorage): below 4 MiB from the
 // heap, from there on 2 MiB-aligned mappings of their own with huge pages asked for.
 
 #include <gtest/gtest.h>
