@@ -1,5 +1,6 @@
-// The arrays that the walks read (WalkedArrayAllocator, detail::WalkedArrayStorage): below 4 MiB from the
-// heap, from there on 2 MiB-aligned mappings of their own with huge pages asked for.
+// The arrays that the walks read (WalkedArrayAllocator, detail::WalkedArrayStorage): below
+// 4 MiB from the heap, from there on 2 MiB-aligned mappings of their own with huge pages
+// asked for.
 
 #include <gtest/gtest.h>
 
@@ -51,7 +52,7 @@ TEST(BvhMemory, BigWalkedArraysHaveHugePagesAskedForAndSmallOnesComeFromTheHeap)
   // Small: the heap, no advice.
   std::vector<std::uint64_t, WalkedArrayAllocator<std::uint64_t>> small(detail::huge_page_array_bytes / 8 - 1, 1);
   EXPECT_EQ(mapping_flags(small.data()).find(" hg "), std::string::npos);
-  // A big tree's nodes and packets are such arrays.
+  // A big tree's packets are such an array (and its nodes, once they reach 4 MiB).
   Scene scene;
   scene.objects.push_back(make_icosphere({0, 0, 0}, 1, 6));
   const SceneBvh bvh = build_scene_bvh(scene);
