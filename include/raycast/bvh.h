@@ -88,9 +88,9 @@ namespace detail {
 // huge pages asked for (madvise) over its whole 2 MiB pages. A walk of a big tree reads
 // nodes and packets all over hundreds of megabytes, and with 4 KiB pages nearly every one
 // of those reads also misses the TLB (Embree asks for huge pages by default on Linux too).
-// (Not for the build's own arrays, read once or twice each: there the huge pages' first
-// touch, a whole 2 MiB zeroed at once and then written again from cold, cost more than
-// they saved.)
+// The price is paid at build time: a huge page's first touch zeroes 2 MiB at once, which
+// the build's writes then meet cold. (The build's own arrays, read once or twice each,
+// keep the heap.)
 inline constexpr std::size_t huge_page_array_bytes = std::size_t{4} << 20;
 struct WalkedArrayStorage {
   static void* allocate(std::size_t bytes, std::size_t alignment);
