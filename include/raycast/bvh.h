@@ -145,9 +145,12 @@ struct DefaultInitAllocator : std::allocator<T> {
 template <typename T>
 using WalkedArrayAllocator = DefaultInitAllocator<T, detail::WalkedArrayStorage>;
 
+// A tree's nodes, on the walked arrays' storage.
+using BvhNodes = std::vector<BvhNode, WalkedArrayAllocator<BvhNode>>;
+
 // The acceleration structure of one scene.
 struct SceneBvh {
-  std::vector<BvhNode, WalkedArrayAllocator<BvhNode>> nodes;  // nodes[0] is the root; empty when nothing is bounded
+  BvhNodes nodes;                         // nodes[0] is the root; empty when nothing is bounded
   // The tree's primitives, in leaf order, in one of two forms: float_packets when every
   // triangle corner is a float (meshes read from STL, PLY or float32 arrays; a sphere's
   // doubles are kept as bits) and the double packets would exceed 2 MiB (a core's L2,

@@ -127,7 +127,7 @@ BuildNodes build_binary_tree(PrimitiveRefs& refs, const Box& box, const Box& cen
 // Collapses the binary tree into 8-wide nodes: each wide node takes its binary
 // node's children and keeps opening the largest inner one until it has 8.
 // Leaves get consecutive packet ranges, listed in leaves to be filled later.
-std::vector<BvhNode, WalkedArrayAllocator<BvhNode>> collapse(const BuildNode* binary, int& max_depth, std::vector<LeafRecord>& leaves);
+BvhNodes collapse(const BuildNode* binary, int& max_depth, std::vector<LeafRecord>& leaves);
 
 // Writes one primitive into a packet lane.
 template <typename Packet>

@@ -14,9 +14,8 @@ namespace raycast::detail {
 // Collapses the binary tree into 8-wide nodes: each wide node takes its binary
 // node's children and keeps opening the largest inner one until it has 8.
 // Leaves get consecutive packet ranges, filled later.
-std::vector<BvhNode, WalkedArrayAllocator<BvhNode>> collapse(const BuildNode* binary, int& max_depth,
-                              std::vector<LeafRecord>& leaves) {
-  std::vector<BvhNode, WalkedArrayAllocator<BvhNode>> wide;
+BvhNodes collapse(const BuildNode* binary, int& max_depth, std::vector<LeafRecord>& leaves) {
+  BvhNodes wide;
   max_depth = 0;
   struct Pending {
     int binary, wide, depth;

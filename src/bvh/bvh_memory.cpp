@@ -36,9 +36,9 @@ void* WalkedArrayStorage::allocate(std::size_t bytes, std::size_t alignment) {
   if (mapping == MAP_FAILED) throw std::bad_alloc();
   const auto first = reinterpret_cast<std::uintptr_t>(mapping);
   const std::uintptr_t start = (first + huge_page_bytes - 1) / huge_page_bytes * huge_page_bytes;
-  if (start > first) munmap(mapping, start - first);
-  if (const std::uintptr_t tail = first + length + huge_page_bytes - (start + length); tail > 0)
-    munmap(reinterpret_cast<void*>(start + length), tail);
+  const std::uintptr_t head = start - first;  // below a huge page: mmap's addresses are page-aligned
+  if (head > 0) munmap(mapping, head);
+  munmap(reinterpret_cast<void*>(start + length), huge_page_bytes - head);
   void* storage = reinterpret_cast<void*>(start);
 #ifdef MADV_HUGEPAGE
   // Advice only, over the whole huge pages (the last partial one keeps 4 KiB pages, so that
