@@ -254,6 +254,19 @@ std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh
 void first_hits_bvh(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& origin, std::span<const Ray> rays,
                     double min_t, std::span<std::optional<Hit>> hits);
 
+// first_hits_bvh's searches without the normals: hits[k] and refs[k] for rays[k], each
+// exactly what intersect_scene_bvh returns for it, traced as first_hits_bvh traces them
+// (runs of sixteen, then four, from origin.origin). For callers that need a normal only
+// where a ray's triangle differs from its neighbour's (hit_normal gives it). Throws
+// std::invalid_argument when hits or refs is shorter than rays.
+void intersect_scene_bvh(const SceneBvh& bvh, const BvhOrigin& origin, std::span<const Ray> rays, double min_t,
+                         std::span<std::optional<PreliminaryHit>> hits, std::span<BvhTriangleRef> refs);
+
+// The normal of a hit that the tree found (ref: its place, as the searches above give it):
+// the same bits as complete_hit's, from the packet's corners for a triangle in the tree.
+Eigen::Vector3d hit_normal(const Scene& scene, const SceneBvh& bvh, const Ray& ray, const PreliminaryHit& hit,
+                           BvhTriangleRef ref);
+
 // The same with each hit's place in the tree (refs[k] for rays[k]; see BvhTriangleRef).
 void first_hits_bvh(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& origin, std::span<const Ray> rays,
                     double min_t, std::span<std::optional<Hit>> hits, std::span<BvhTriangleRef> refs);

@@ -489,16 +489,6 @@ void trace_large_bundle(const SceneBvh& bvh, const BvhOrigin& origin, const Ray*
                  searches + first);
 }
 
-// A finished search's hit, normal included (see first_hits_bvh).
-std::optional<Hit> complete_search(const Scene& scene, const SceneBvh& bvh, const Ray& ray, const Search& search) {
-  if (!search.found) return std::nullopt;
-  const PreliminaryHit found{search.best_t, search.best_object, search.best_triangle};
-  if (search.best_packet == nullptr) return complete_hit(scene, ray, found);
-  // The scene's corners in the listed order, from the packet: the same normal bits as
-  // triangle_normal on the scene's triangle.
-  const auto listed = listed_corners(bvh, BvhTriangleRef{search.best_packet, search.best_lane});
-  return Hit{found.object, found.triangle, found.t, triangle_normal(listed[0], listed[1], listed[2])};
-}
 
 }  // namespace
 
@@ -562,13 +552,13 @@ bool detail::bundle_misses_tree(const BvhOrigin& origin, const Ray* rays, int co
 
 namespace {
 
-// first_hits_bvh for a tree with nothing in it (no boxed or loose primitives):
+// The shared-origin batch for a tree with nothing in it (no boxed or loose primitives):
 // only the planes, each ray tested against them as intersect_plane does (from the
 // origin's precomputed numerators when the ray starts there: the same expression
 // on the same operands), the nearest kept, the earlier plane on equal t (planes
 // are in object order), as first_hit keeps them. No walk to set up.
-void first_hits_of_planes(const SceneBvh& bvh, const BvhOrigin& origin, std::span<const Ray> rays, double min_t,
-                          std::span<std::optional<Hit>> hits) {
+void nearest_planes_from(const SceneBvh& bvh, const BvhOrigin& origin, std::span<const Ray> rays, double min_t,
+                         std::span<std::optional<PreliminaryHit>> hits) {
   for (std::size_t k = 0; k < rays.size(); ++k) {
     const Ray& ray = rays[k];
     const bool from_origin = std::memcmp(ray.origin.data(), origin.origin.data(), 3 * sizeof(double)) == 0;
@@ -577,7 +567,7 @@ void first_hits_of_planes(const SceneBvh& bvh, const BvhOrigin& origin, std::spa
     if (best == bvh.planes.size())
       hits[k] = std::nullopt;
     else
-      hits[k] = Hit{bvh.planes[best].object, -1, best_t, bvh.planes[best].plane.normal};
+      hits[k] = PreliminaryHit{best_t, bvh.planes[best].object, -1};
   }
 }
 
@@ -593,14 +583,13 @@ std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh
   return hits;
 }
 
-namespace {
-
-void first_hits(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& origin, std::span<const Ray> rays,
-                double min_t, std::span<std::optional<Hit>> hits, BvhTriangleRef* refs) {
-  if (hits.size() < rays.size()) throw std::invalid_argument("first_hits_bvh: fewer hits than rays");
+void intersect_scene_bvh(const SceneBvh& bvh, const BvhOrigin& origin, std::span<const Ray> rays, double min_t,
+                         std::span<std::optional<PreliminaryHit>> hits, std::span<BvhTriangleRef> refs) {
+  if (hits.size() < rays.size() || refs.size() < rays.size())
+    throw std::invalid_argument("intersect_scene_bvh: fewer hits or refs than rays");
   if (bvh.nodes.empty() && bvh.loose.empty()) {
-    first_hits_of_planes(bvh, origin, rays, min_t, hits);
-    if (refs) std::fill_n(refs, rays.size(), BvhTriangleRef{});
+    nearest_planes_from(bvh, origin, rays, min_t, hits);
+    std::fill_n(refs.begin(), rays.size(), BvhTriangleRef{});
     return;
   }
   std::size_t first = 0;
@@ -610,36 +599,56 @@ void first_hits(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& origin
     const bool from_origin = all_start_at(rays.data() + first, 16, origin.origin);
     if (from_origin && detail::bundle_misses_tree(origin, rays.data() + first, 16, min_t)) {
       // Nothing in the tree for any of them: only the planes.
-      first_hits_of_planes(bvh, origin, rays.subspan(first, 16), min_t, hits.subspan(first, 16));
-      if (refs) std::fill_n(refs + first, 16, BvhTriangleRef{});
+      nearest_planes_from(bvh, origin, rays.subspan(first, 16), min_t, hits.subspan(first, 16));
+      std::fill_n(refs.begin() + static_cast<std::ptrdiff_t>(first), 16, BvhTriangleRef{});
       continue;
     }
     trace_large_bundle(bvh, origin, rays.data() + first, from_origin, min_t, searches);
-    BvhTriangleRef previous;  // the previous ray's triangle (packet null: none)
-    for (int r = 0; r < 16; ++r) {
-      // Neighbouring pixels often hit the same triangle: the same corners give the same
-      // normal bits, so the previous ray's normal is copied rather than recomputed.
-      const Search& search = searches[r];
-      const BvhTriangleRef ref = ref_of(search);
-      if (refs) refs[first + r] = ref;
-      if (ref.packet != nullptr && ref.packet == previous.packet && ref.lane == previous.lane)
-        hits[first + r] = Hit{search.best_object, search.best_triangle, search.best_t, hits[first + r - 1]->normal};
-      else
-        hits[first + r] = complete_search(scene, bvh, rays[first + r], search);
-      previous = ref;
-    }
+    for (int r = 0; r < 16; ++r) hits[first + r] = result_of(searches[r]), refs[first + r] = ref_of(searches[r]);
   }
   for (; first + 4 <= rays.size(); first += 4) {
     trace_bundle(bvh, origin, {rays[first], rays[first + 1], rays[first + 2], rays[first + 3]}, min_t, searches);
-    for (int r = 0; r < 4; ++r) {
-      hits[first + r] = complete_search(scene, bvh, rays[first + r], searches[r]);
-      if (refs) refs[first + r] = ref_of(searches[r]);
-    }
+    for (int r = 0; r < 4; ++r) hits[first + r] = result_of(searches[r]), refs[first + r] = ref_of(searches[r]);
   }
-  for (; first < rays.size(); ++first) {
-    const auto found = intersect_scene_bvh(bvh, rays[first], min_t);
-    hits[first] = found ? std::optional<Hit>(complete_hit(scene, rays[first], *found)) : std::nullopt;
-    if (refs) refs[first] = {};
+  for (; first < rays.size(); ++first) hits[first] = intersect_scene_bvh(bvh, rays[first], min_t), refs[first] = {};
+}
+
+Eigen::Vector3d hit_normal(const Scene& scene, const SceneBvh& bvh, const Ray& ray, const PreliminaryHit& hit,
+                           BvhTriangleRef ref) {
+  if (ref.packet == nullptr) return surface_normal(scene, ray, hit);
+  // The scene's corners in the listed order, from the packet: the same normal bits as
+  // triangle_normal on the scene's triangle.
+  const auto listed = listed_corners(bvh, ref);
+  return triangle_normal(listed[0], listed[1], listed[2]);
+}
+
+namespace {
+
+void first_hits(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& origin, std::span<const Ray> rays,
+                double min_t, std::span<std::optional<Hit>> hits, BvhTriangleRef* refs) {
+  if (hits.size() < rays.size()) throw std::invalid_argument("first_hits_bvh: fewer hits than rays");
+  // The searches a run of sixteen at a time, then the normals.
+  std::array<std::optional<PreliminaryHit>, 16> found;
+  std::array<BvhTriangleRef, 16> found_refs;
+  BvhTriangleRef previous;  // the previous ray's triangle in the tree (packet null: none)
+  for (std::size_t first = 0; first < rays.size(); first += 16) {
+    const std::size_t count = std::min<std::size_t>(16, rays.size() - first);
+    intersect_scene_bvh(bvh, origin, rays.subspan(first, count), min_t, found, found_refs);
+    for (std::size_t r = 0; r < count; ++r) {
+      const std::size_t k = first + r;
+      const BvhTriangleRef ref = found_refs[r];
+      if (refs) refs[k] = ref;
+      if (!found[r]) {
+        hits[k] = std::nullopt;
+      } else if (ref.packet != nullptr && ref.packet == previous.packet && ref.lane == previous.lane) {
+        // Neighbouring pixels often hit the same triangle: the same corners give the same
+        // normal bits, so the previous ray's normal is copied rather than recomputed.
+        hits[k] = Hit{found[r]->object, found[r]->triangle, found[r]->t, hits[k - 1]->normal};
+      } else {
+        hits[k] = Hit{found[r]->object, found[r]->triangle, found[r]->t, hit_normal(scene, bvh, rays[k], *found[r], ref)};
+      }
+      previous = ref;
+    }
   }
 }
 

@@ -72,61 +72,151 @@ namespace {
 // The pixels of a block, traced together: 4 x 4 (fewer at the image's right and bottom edges).
 constexpr int block_width = 4, block_height = 4, block_pixels = block_width * block_height;
 
-// Casts every pixel's viewing ray and fills the images. first_hits_of(rays, n, hits)
-// finds the first hits of n <= block_pixels neighbouring rays (a block of pixels).
-template <typename FirstHits>
-Images render_with(const Camera& camera, const RenderOptions& options, const FirstHits& first_hits_of) {
+// One block's pixels: their viewing rays (viewing_ray's bits) and their places in the images.
+struct Block {
+  std::array<Ray, block_pixels> rays;
+  std::array<std::size_t, block_pixels> pixels;
+  int n = 0;
+};
+
+// Calls trace(block) on every block of the image, where each task makes its own trace
+// with make_trace() (its caches are its own). Each pixel is written by exactly one task,
+// so the images do not depend on how the work is shared among threads. Pixels go in
+// blocks (bands of block_height rows): neighbouring rays, which the BVH traces together.
+template <typename MakeTrace>
+void for_each_block(const Camera& camera, const RenderOptions& options, const MakeTrace& make_trace) {
   const int width = options.width, height = options.height;
-  if (width <= 0 || height <= 0) throw std::invalid_argument("image size must be positive");
-
-  Images images = make_images(options);
-
-  // Each pixel is written by exactly one task, so the images do not depend on how
-  // the work is shared among threads. Pixels go in blocks (bands of block_height
-  // rows): neighbouring rays, which the BVH traces together.
   const detail::RayGrid grid = detail::make_ray_grid(camera, width, height);
   const int bands = (height + block_height - 1) / block_height;
   std::atomic<int> rows_finished = 0;
   tbb::parallel_for(tbb::blocked_range<int>(0, bands), [&](const tbb::blocked_range<int>& range) {
-    // Declared once per task (a fresh array per block would be zeroed each time);
-    // first_hits_of writes all of the block's n entries.
-    std::array<std::optional<Hit>, block_pixels> hits;
-    // Neighbouring pixels often share a normal (planes, flat triangles): its colour is
-    // kept for the next pixel with the same normal bits.
-    bool have_last = false;
-    Eigen::Vector3d last_normal;
-    std::array<std::uint8_t, 3> last_colour{};
+    auto trace = make_trace();
+    Block block;
     for (int band = range.begin(); band != range.end(); ++band) {
       for (int j0 = 0; j0 < width; j0 += block_width) {
-        std::array<Ray, block_pixels> rays;
-        std::array<std::size_t, block_pixels> pixels;
-        int n = 0;
+        block.n = 0;
         for (int i = block_height * band; i < std::min(block_height * (band + 1), height); ++i)
           for (int j = j0; j < std::min(j0 + block_width, width); ++j) {
-            rays[n] = detail::grid_ray(grid, i, j);  // viewing_ray's bits
-            pixels[n++] = static_cast<std::size_t>(i) * width + j;
+            block.rays[block.n] = detail::grid_ray(grid, i, j);  // viewing_ray's bits
+            block.pixels[block.n++] = static_cast<std::size_t>(i) * width + j;
           }
-        first_hits_of(rays, n, hits);
-        for (int k = 0; k < n; ++k) {
-          const std::optional<Hit>& hit = hits[k];
-          if (!hit) continue;  // background stays black
-          const std::size_t pixel = pixels[k];
-          if (options.passes.id) std::ranges::copy(id_colour(hit->object), &images.id.pixels[3 * pixel]);
-          if (options.passes.depth)
-            images.depth.pixels[pixel] = depth_grey(camera.focal_length, hit->t, rays[k].direction);
-          if (options.passes.normal) {
-            if (!have_last || std::memcmp(hit->normal.data(), last_normal.data(), sizeof(double) * 3) != 0) {
-              have_last = true;
-              last_normal = hit->normal;
-              last_colour = normal_colour(hit->normal);
-            }
-            std::ranges::copy(last_colour, &images.normal.pixels[3 * pixel]);
-          }
-        }
+        trace(block);
       }
       if (options.rows_done)
         options.rows_done(rows_finished += std::min(block_height, height - block_height * band));
     }
+  });
+}
+
+// Writes one hit's bytes into the images asked for.
+struct PixelWriter {
+  Images& images;
+  Passes passes;
+  double focal_length;
+
+  void write(std::size_t pixel, const std::array<std::uint8_t, 3>& id, double t, const Eigen::Vector3d& direction,
+             const std::array<std::uint8_t, 3>& normal) const {
+    if (passes.id) std::ranges::copy(id, &images.id.pixels[3 * pixel]);
+    if (passes.depth) images.depth.pixels[pixel] = depth_grey(focal_length, t, direction);
+    if (passes.normal) std::ranges::copy(normal, &images.normal.pixels[3 * pixel]);
+  }
+};
+
+// Neighbouring pixels often share a normal (planes, flat triangles): the colour of the
+// last normal is kept for the next one with the same bits.
+class NormalColours {
+ public:
+  const std::array<std::uint8_t, 3>& of(const Eigen::Vector3d& normal) {
+    if (!have_last_ || std::memcmp(normal.data(), last_normal_.data(), sizeof(double) * 3) != 0) {
+      have_last_ = true;
+      last_normal_ = normal;
+      last_colour_ = normal_colour(normal);
+    }
+    return last_colour_;
+  }
+
+ private:
+  bool have_last_ = false;
+  Eigen::Vector3d last_normal_;
+  std::array<std::uint8_t, 3> last_colour_{};
+};
+
+void check_size(const RenderOptions& options) {
+  if (options.width <= 0 || options.height <= 0) throw std::invalid_argument("image size must be positive");
+}
+
+// The exact reference path: first_hit for every pixel's viewing ray.
+Images render_exhaustive(const Scene& scene, const RenderOptions& options) {
+  check_size(options);
+  Images images = make_images(options);
+  const PixelWriter writer{images, options.passes, scene.camera.focal_length};
+  for_each_block(scene.camera, options, [&] {
+    return [&, normal_colours = NormalColours{}](const Block& block) mutable {
+      for (int k = 0; k < block.n; ++k) {
+        const std::optional<Hit> hit = first_hit(scene, block.rays[k], 1.0);
+        if (!hit) continue;  // background stays black
+        writer.write(block.pixels[k], id_colour(hit->object), hit->t, block.rays[k].direction,
+                     options.passes.normal ? normal_colours.of(hit->normal) : std::array<std::uint8_t, 3>{});
+      }
+    };
+  });
+  return images;
+}
+
+// What a pixel's colours need from its object: the id colour, and for a plane, whose
+// normal is the same at every point, the normal colour too.
+struct ObjectColours {
+  std::array<std::uint8_t, 3> id{};
+  bool plane = false;
+  std::array<std::uint8_t, 3> plane_normal{};
+};
+
+// The fast path: each block's searches through the tree together (intersect_scene_bvh
+// from the eye), then the pixels. A normal is worked out only where a pixel's triangle
+// differs from the previous pixel's (the same triangle has the same normal bits); each
+// object's id colour, and each plane's normal colour, once.
+Images render_bvh(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& eye, const Camera& camera,
+                  const RenderOptions& options) {
+  check_size(options);
+  Images images = make_images(options);
+  const PixelWriter writer{images, options.passes, camera.focal_length};
+  std::vector<ObjectColours> object_colours(scene.objects.size());
+  for (std::size_t k = 0; k < object_colours.size(); ++k) {
+    object_colours[k].id = id_colour(static_cast<int>(k));
+    if (const auto* plane = std::get_if<Plane>(&scene.objects[k]))
+      object_colours[k].plane = true, object_colours[k].plane_normal = normal_colour(plane->normal);
+  }
+  for_each_block(camera, options, [&] {
+    // Each task's own: the block's searches, and the last normals' colours.
+    struct Trace {
+      std::array<std::optional<PreliminaryHit>, block_pixels> found;
+      std::array<BvhTriangleRef, block_pixels> refs;
+      NormalColours normal_colours;
+      BvhTriangleRef last_ref;  // the last triangle of the tree whose colour was worked out
+      std::array<std::uint8_t, 3> last_ref_colour{};
+    };
+    return [&, trace = Trace{}](const Block& block) mutable {
+      const std::span<const Ray> rays(block.rays.data(), static_cast<std::size_t>(block.n));
+      intersect_scene_bvh(bvh, eye, rays, 1.0, trace.found, trace.refs);
+      for (int k = 0; k < block.n; ++k) {
+        if (!trace.found[k]) continue;  // background stays black
+        const PreliminaryHit& hit = *trace.found[k];
+        const ObjectColours& colours = object_colours[static_cast<std::size_t>(hit.object)];
+        std::array<std::uint8_t, 3> normal{};
+        if (options.passes.normal) {
+          const BvhTriangleRef ref = trace.refs[k];
+          if (colours.plane) {
+            normal = colours.plane_normal;
+          } else if (ref.packet != nullptr && ref.packet == trace.last_ref.packet && ref.lane == trace.last_ref.lane) {
+            normal = trace.last_ref_colour;
+          } else {
+            normal = trace.normal_colours.of(hit_normal(scene, bvh, block.rays[k], hit, ref));
+            if (ref.packet != nullptr) trace.last_ref = ref, trace.last_ref_colour = normal;
+          }
+        }
+        writer.write(block.pixels[k], colours.id, hit.t, block.rays[k].direction, normal);
+      }
+    };
   });
   return images;
 }
@@ -134,10 +224,10 @@ Images render_with(const Camera& camera, const RenderOptions& options, const Fir
 // A scene with nothing in its tree (only planes, or nothing at all): each pixel's viewing
 // ray (the grid's bits) against the planes exactly as first_hits_bvh tests them
 // (detail::nearest_plane, min_t 1), row by row, each plane's colours worked out once: no
-// blocks of rays, no hit records. The same images as render_with's (a test checks).
+// blocks of rays, no hit records. The same images as render_bvh's (a test checks).
 Images render_planes_only(const SceneBvh& bvh, const BvhOrigin& eye, const Camera& camera, const RenderOptions& options) {
+  check_size(options);
   const int width = options.width, height = options.height;
-  if (width <= 0 || height <= 0) throw std::invalid_argument("image size must be positive");
   Images images = make_images(options);
   std::vector<std::array<std::uint8_t, 3>> plane_id(bvh.planes.size()), plane_normal(bvh.planes.size());
   for (std::size_t p = 0; p < bvh.planes.size(); ++p) {
@@ -174,9 +264,7 @@ Images render(const Scene& scene, const SceneBvh& bvh, const Camera& camera, con
   // what depends only on the eye, which all viewing rays share, is computed once.
   const BvhOrigin eye = make_bvh_origin(bvh, camera.eye);
   if (bvh.nodes.empty() && bvh.loose.empty()) return render_planes_only(bvh, eye, camera, options);
-  return render_with(camera, options, [&](const std::array<Ray, block_pixels>& rays, int n, std::array<std::optional<Hit>, block_pixels>& hits) {
-    first_hits_bvh(scene, bvh, eye, std::span<const Ray>(rays.data(), n), 1.0, hits);
-  });
+  return render_bvh(scene, bvh, eye, camera, options);
 }
 
 Images render(const Scene& scene, const SceneBvh& bvh, const RenderOptions& options) {
@@ -188,9 +276,7 @@ Images render(const Scene& scene, const RenderOptions& options, RenderStats& sta
   stats = {};
   if (options.accelerator == Accelerator::exhaustive) {
     const auto start = std::chrono::steady_clock::now();
-    Images images = render_with(scene.camera, options, [&](const std::array<Ray, block_pixels>& rays, int n, std::array<std::optional<Hit>, block_pixels>& hits) {
-      for (int k = 0; k < n; ++k) hits[k] = first_hit(scene, rays[k], 1.0);
-    });
+    Images images = render_exhaustive(scene, options);
     stats.render_ms = milliseconds_since(start);
     return images;
   }

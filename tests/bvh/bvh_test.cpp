@@ -89,10 +89,32 @@ int expect_same_hits(const Scene& scene, const SceneBvh& bvh, const std::vector<
     first_hits_bvh(scene, bvh, make_bvh_origin(bvh, rays[first].origin), std::span(rays).subspan(first, size),
                    min_t, std::span(completed).subspan(first, size));
   }
+  // The same searches without normals (the renderer's path), on other runs, each hit then
+  // completed by hit_normal from its ref (no reuse between neighbours).
+  std::vector<std::optional<Hit>> from_refs(rays.size());
+  {
+    std::vector<std::optional<PreliminaryHit>> found(rays.size());
+    std::vector<BvhTriangleRef> refs(rays.size());
+    const std::size_t other_runs[] = {4, 16, 7, 16, 2, 32};
+    for (std::size_t first = 0, run = 0; first < rays.size(); first += other_runs[run % std::size(other_runs)], ++run) {
+      const std::size_t size = std::min(other_runs[run % std::size(other_runs)], rays.size() - first);
+      intersect_scene_bvh(bvh, make_bvh_origin(bvh, rays[first].origin), std::span(rays).subspan(first, size), min_t,
+                          std::span(found).subspan(first, size), std::span(refs).subspan(first, size));
+    }
+    for (std::size_t k = 0; k < rays.size(); ++k)
+      if (found[k])
+        from_refs[k] = Hit{found[k]->object, found[k]->triangle, found[k]->t,
+                           hit_normal(scene, bvh, rays[k], *found[k], refs[k])};
+  }
   int hits = 0, failures = 0;
   for (std::size_t k = 0; k < rays.size() && failures < 5; ++k) {
     // Off the stride, the one-ray walk stands in for the reference (and is compared with it on it).
     if (k % stride != 0) expected[k] = actual[k];
+    if (!same_hit(expected[k], from_refs[k])) {
+      ++failures;
+      ADD_FAILURE() << what << ": ray " << k << " through intersect_scene_bvh from its origin and hit_normal: exact "
+                    << describe(expected[k]) << ", fast " << describe(from_refs[k]);
+    }
     if (!same_hit(expected[k], bundled[k])) {
       ++failures;
       ADD_FAILURE() << what << ": ray " << k << " in a bundle of four: exact " << describe(expected[k])
