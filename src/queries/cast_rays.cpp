@@ -92,8 +92,10 @@ class GroupTracer {
       std::ranges::fill(refs, BvhTriangleRef{});
       for (std::size_t r = 0; r < n; ++r) store_result(r, indices[r], hits_[r]);
     } else if (shared_origin_ && batch_.t_min_stride == 0) {
-      first_hits_bvh(scene_, bvh_, *shared_origin_, std::span<const Ray>(rays_.data(), n), batch_.min_t(0), hits_, refs);
-      for (std::size_t r = 0; r < n; ++r) store_result(r, indices[r], hits_[r]);
+      // Rays from one origin (a camera's): in bundles, as the renderer traces them.
+      intersect_scene_bvh(bvh_, *shared_origin_, std::span<const Ray>(rays_.data(), n), batch_.min_t(0),
+                          std::span(found_.data(), n), refs);
+      for (std::size_t r = 0; r < n; ++r) store_result(r, indices[r], found_[r]);
     } else {
       // Any rays: the batch form, which interleaves the walks on big trees.
       for (std::size_t r = 0; r < n; ++r) min_t_[r] = batch_.min_t(indices[r]);
@@ -107,23 +109,28 @@ class GroupTracer {
   // Writes the result of rays_[r] (ray k of the batch) from its first hit, a Hit or a
   // PreliminaryHit: a miss, or a hit beyond t_max, as a miss; a triangle of the tree with its
   // barycentrics, and its normal when the hit has none yet (triangle_normal's bits), from
-  // the tree's corners read once; any other hit completed from the scene.
+  // the tree's corners read once (a triangle hit by the ray before takes that ray's normal:
+  // the same corners, the same bits); any other hit completed from the scene.
   template <typename FirstHit>
   void store_result(std::size_t r, std::size_t k, const std::optional<FirstHit>& hit) {
     if (!hit || !(hit->t <= batch_.max_t(k))) return store_miss(k, out_);
-    if (refs_[r].packet == nullptr) {
+    const BvhTriangleRef ref = refs_[r];
+    if (ref.packet == nullptr) {
       if constexpr (std::is_same_v<FirstHit, Hit>)
-        store(scene_, bvh_, batch_, k, rays_[r], hit, refs_[r], out_);
+        store(scene_, bvh_, batch_, k, rays_[r], hit, ref, out_);
       else
-        store(scene_, bvh_, batch_, k, rays_[r], complete_hit(scene_, rays_[r], *hit), refs_[r], out_);
+        store(scene_, bvh_, batch_, k, rays_[r], complete_hit(scene_, rays_[r], *hit), ref, out_);
       return;
     }
-    const auto corners = listed_corners(bvh_, refs_[r]);
+    const auto corners = listed_corners(bvh_, ref);
     const Eigen::Vector2d uv = triangle_barycentrics(corners[0], corners[1], corners[2], rays_[r]);
-    if constexpr (std::is_same_v<FirstHit, Hit>)
+    if constexpr (std::is_same_v<FirstHit, Hit>) {
       store_hit(k, hit->t, hit->object, hit->triangle, uv, hit->normal, out_);
-    else
-      store_hit(k, hit->t, hit->object, hit->triangle, uv, triangle_normal(corners[0], corners[1], corners[2]), out_);
+    } else {
+      if (ref.packet != last_ref_.packet || ref.lane != last_ref_.lane)
+        last_ref_ = ref, last_normal_ = triangle_normal(corners[0], corners[1], corners[2]);
+      store_hit(k, hit->t, hit->object, hit->triangle, uv, last_normal_, out_);
+    }
   }
 
   const Scene& scene_;
@@ -137,6 +144,8 @@ class GroupTracer {
   std::array<double, group_size> min_t_;
   std::array<std::optional<PreliminaryHit>, group_size> found_;
   std::array<BvhTriangleRef, group_size> refs_;
+  BvhTriangleRef last_ref_;  // the last tree triangle whose normal was computed: last_normal_
+  Eigen::Vector3d last_normal_;
 };
 
 bool cancelled(const CancelFlag* cancel) { return cancel && cancel->load(std::memory_order_relaxed); }
