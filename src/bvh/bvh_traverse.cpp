@@ -533,10 +533,19 @@ bool detail::bundle_misses_tree(const BvhOrigin& origin, const Ray* rays, int co
   _mm_store_pd(lo + 2, _mm_min_sd(low_z, low_z2));
   _mm_store_pd(hi + 2, _mm_max_sd(high_z, high_z2));
   _mm_store_pd(sum + 2, _mm_add_sd(sum_z, sum_z2));
+  // A NaN or an infinite component makes the sum NaN or infinite (min and max would pass a NaN over).
+  DirectionHull hull{{lo[0], lo[1], lo[2]}, {hi[0], hi[1], hi[2]}, true};
+  for (int axis = 0; axis < 3; ++axis) hull.finite = hull.finite && std::isfinite(sum[axis]);
+  return bundle_misses_tree(origin, hull, min_t);
+}
+
+bool detail::bundle_misses_tree(const BvhOrigin& origin, const DirectionHull& hull, double min_t) {
+  if (!origin.culls || !(min_t >= 0) || !(min_t <= 0x1p1000) || !hull.finite) return false;
+  const double* lo = hull.lo;
+  const double* hi = hull.hi;
   double enter = -std::numeric_limits<double>::infinity(), exit = std::numeric_limits<double>::infinity();
   for (int axis = 0; axis < 3; ++axis) {
-    // A NaN or an infinite component makes the sum NaN or infinite (min and max would pass a NaN over).
-    if (!std::isfinite(sum[axis]) || !(std::max(-lo[axis], hi[axis]) <= 0x1p1000)) return false;
+    if (!(std::max(-lo[axis], hi[axis]) <= 0x1p1000)) return false;
     if (!(lo[axis] > 0) && !(hi[axis] < 0)) continue;
     const auto least = [&](double n) { return n / (n >= 0 ? hi[axis] : lo[axis]); };
     const auto greatest = [&](double n) { return n / (n >= 0 ? lo[axis] : hi[axis]); };
@@ -571,7 +580,32 @@ void nearest_planes_from(const SceneBvh& bvh, const BvhOrigin& origin, std::span
   }
 }
 
+// Sixteen rays' hits and refs (from_origin: all start at origin.origin bit for bit;
+// misses_tree: bundle_misses_tree said that none can hit the tree, so only the planes).
+void trace_run_of_sixteen(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays, bool from_origin,
+                          bool misses_tree, double min_t, std::optional<PreliminaryHit>* hits, BvhTriangleRef* refs) {
+  if (misses_tree) {
+    nearest_planes_from(bvh, origin, std::span<const Ray>(rays, 16), min_t, std::span(hits, 16));
+    std::fill_n(refs, 16, BvhTriangleRef{});
+    return;
+  }
+  Search searches[16];
+  trace_large_bundle(bvh, origin, rays, from_origin, min_t, searches);
+  for (int r = 0; r < 16; ++r) hits[r] = result_of(searches[r]), refs[r] = ref_of(searches[r]);
+}
+
 }  // namespace
+
+void detail::intersect_viewing_block(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays,
+                                     const DirectionHull& hull, double min_t, std::optional<PreliminaryHit>* hits,
+                                     BvhTriangleRef* refs) {
+  if (bvh.nodes.empty() && bvh.loose.empty()) {
+    nearest_planes_from(bvh, origin, std::span<const Ray>(rays, 16), min_t, std::span(hits, 16));
+    std::fill_n(refs, 16, BvhTriangleRef{});
+    return;
+  }
+  trace_run_of_sixteen(bvh, origin, rays, true, bundle_misses_tree(origin, hull, min_t), min_t, hits, refs);
+}
 
 std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh& bvh, const BvhOrigin& origin,
                                                                    const std::array<Ray, 4>& rays,
@@ -593,19 +627,14 @@ void intersect_scene_bvh(const SceneBvh& bvh, const BvhOrigin& origin, std::span
     return;
   }
   std::size_t first = 0;
-  Search searches[16];
   for (; first + 16 <= rays.size(); first += 16) {
     // Whether the sixteen rays start at the origin bit for bit (so that its values apply).
     const bool from_origin = all_start_at(rays.data() + first, 16, origin.origin);
-    if (from_origin && detail::bundle_misses_tree(origin, rays.data() + first, 16, min_t)) {
-      // Nothing in the tree for any of them: only the planes.
-      nearest_planes_from(bvh, origin, rays.subspan(first, 16), min_t, hits.subspan(first, 16));
-      std::fill_n(refs.begin() + static_cast<std::ptrdiff_t>(first), 16, BvhTriangleRef{});
-      continue;
-    }
-    trace_large_bundle(bvh, origin, rays.data() + first, from_origin, min_t, searches);
-    for (int r = 0; r < 16; ++r) hits[first + r] = result_of(searches[r]), refs[first + r] = ref_of(searches[r]);
+    const bool misses_tree = from_origin && detail::bundle_misses_tree(origin, rays.data() + first, 16, min_t);
+    trace_run_of_sixteen(bvh, origin, rays.data() + first, from_origin, misses_tree, min_t, hits.data() + first,
+                         refs.data() + first);
   }
+  Search searches[4];
   for (; first + 4 <= rays.size(); first += 4) {
     trace_bundle(bvh, origin, {rays[first], rays[first + 1], rays[first + 2], rays[first + 3]}, min_t, searches);
     for (int r = 0; r < 4; ++r) hits[first + r] = result_of(searches[r]), refs[first + r] = ref_of(searches[r]);

@@ -285,6 +285,25 @@ inline std::size_t nearest_plane(const SceneBvh& bvh, const BvhOrigin& origin, c
 // the tree's box (bvh_traverse.cpp gives the argument). False whenever it cannot tell.
 bool bundle_misses_tree(const BvhOrigin& origin, const Ray* rays, int count, double min_t);
 
+// A bundle's directions bounded axis by axis: lo[a] and hi[a] are the least and greatest
+// a-th component of its rays' directions (bit for bit what bundle_misses_tree takes from
+// the rays), and finite says that every component of every direction is finite.
+struct DirectionHull {
+  double lo[3], hi[3];
+  bool finite;
+};
+
+// bundle_misses_tree for rays starting at origin.origin whose directions the hull
+// bounds (the test reads nothing else of them).
+bool bundle_misses_tree(const BvhOrigin& origin, const DirectionHull& hull, double min_t);
+
+// intersect_scene_bvh (from origin) for one run of sixteen rays that all start at
+// origin.origin bit for bit and whose directions hull bounds, as the renderer's 4 x 4
+// blocks of viewing rays do (the caller vouches for both): the same hits and refs,
+// without checking the origins or taking the hull from the rays.
+void intersect_viewing_block(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays, const DirectionHull& hull,
+                             double min_t, std::optional<PreliminaryHit>* hits, BvhTriangleRef* refs);
+
 // The rays of a sixteen-ray bundle that share their origin bit for bit and their axis
 // order (kx, ky, kz), none parallel, as the AVX-512 leaf test reads them: each ray's
 // shears in its lane, and the origin and axis order they share from ray 0's triangle ray.

@@ -8,9 +8,13 @@
 // operands (no FMA contraction), they give each pixel's ray bit for bit.
 // tests/render/render_pipeline_test.cpp checks this against viewing_ray.
 
+#include <algorithm>
+#include <cmath>
 #include <vector>
 
 #include <Eigen/Core>
+
+#include "bvh/bvh_traverse_kernel.h"
 
 #include "raycast/camera.h"
 #include "raycast/ray.h"
@@ -43,6 +47,39 @@ inline RayGrid make_ray_grid(const Camera& camera, int image_width, int image_he
 // viewing_ray(camera, i, j, ...) from the grid: the same bits.
 inline Ray grid_ray(const RayGrid& grid, int i, int j) {
   return Ray{grid.eye, grid.column_part[static_cast<std::size_t>(j)] + grid.row_v[static_cast<std::size_t>(i)] * grid.v};
+}
+
+// The hull of the directions of the rays in rows [i0, i1) and columns [j0, j1) (each
+// range not empty), from the grid's parts alone, without the rays. Component a of a
+// direction is fl(c_j[a] + fl(r_i v[a])) (c_j the column part, r_i the row's v_s), and
+// rounding is monotonic: fl(x + y) never decreases as x or y grows, and fl(r v[a]) moves
+// one way as r grows. So over the block the least component is fl(min c_j[a] + min
+// fl(r_i v[a])), which is itself a ray's (that of the column and row attaining the two
+// minima), and the greatest likewise: the same bits as the least and greatest taken
+// over the rays (the same values: where zeros of both signs tie, either sign may be the
+// one kept, and the cull reads a zero's sign nowhere). Every component lies between them,
+// so all are finite when both are and no part is a NaN (std::min passes a NaN over).
+inline DirectionHull block_hull(const RayGrid& grid, int i0, int i1, int j0, int j1) {
+  DirectionHull hull{};
+  hull.finite = true;
+  for (int axis = 0; axis < 3; ++axis) {
+    double column_low = grid.column_part[static_cast<std::size_t>(j0)][axis], column_high = column_low;
+    for (int j = j0; j < j1; ++j) {
+      const double c = grid.column_part[static_cast<std::size_t>(j)][axis];
+      column_low = std::min(column_low, c), column_high = std::max(column_high, c);
+      hull.finite = hull.finite && std::isfinite(c);
+    }
+    double row_low = grid.row_v[static_cast<std::size_t>(i0)] * grid.v[axis], row_high = row_low;
+    for (int i = i0; i < i1; ++i) {
+      const double p = grid.row_v[static_cast<std::size_t>(i)] * grid.v[axis];
+      row_low = std::min(row_low, p), row_high = std::max(row_high, p);
+      hull.finite = hull.finite && std::isfinite(p);
+    }
+    hull.lo[axis] = column_low + row_low;
+    hull.hi[axis] = column_high + row_high;
+    hull.finite = hull.finite && std::isfinite(hull.lo[axis]) && std::isfinite(hull.hi[axis]);
+  }
+  return hull;
 }
 
 }  // namespace raycast::detail

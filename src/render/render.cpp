@@ -72,11 +72,14 @@ namespace {
 // The pixels of a block, traced together: 4 x 4 (fewer at the image's right and bottom edges).
 constexpr int block_width = 4, block_height = 4, block_pixels = block_width * block_height;
 
-// One block's pixels: their viewing rays (viewing_ray's bits) and their places in the images.
+// One block's pixels: their viewing rays (viewing_ray's bits) and their places in the
+// images; rows [i0, i1) and columns [j0, j1) of the grid.
 struct Block {
   std::array<Ray, block_pixels> rays;
   std::array<std::size_t, block_pixels> pixels;
   int n = 0;
+  const detail::RayGrid* grid = nullptr;
+  int i0 = 0, i1 = 0, j0 = 0, j1 = 0;
 };
 
 // Calls trace(block) on every block of the image, where each task makes its own trace
@@ -92,11 +95,16 @@ void for_each_block(const Camera& camera, const RenderOptions& options, const Ma
   tbb::parallel_for(tbb::blocked_range<int>(0, bands), [&](const tbb::blocked_range<int>& range) {
     auto trace = make_trace();
     Block block;
+    block.grid = &grid;
     for (int band = range.begin(); band != range.end(); ++band) {
+      block.i0 = block_height * band;
+      block.i1 = std::min(block_height * (band + 1), height);
       for (int j0 = 0; j0 < width; j0 += block_width) {
         block.n = 0;
-        for (int i = block_height * band; i < std::min(block_height * (band + 1), height); ++i)
-          for (int j = j0; j < std::min(j0 + block_width, width); ++j) {
+        block.j0 = j0;
+        block.j1 = std::min(j0 + block_width, width);
+        for (int i = block.i0; i < block.i1; ++i)
+          for (int j = block.j0; j < block.j1; ++j) {
             block.rays[block.n] = detail::grid_ray(grid, i, j);  // viewing_ray's bits
             block.pixels[block.n++] = static_cast<std::size_t>(i) * width + j;
           }
@@ -196,8 +204,15 @@ Images render_bvh(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& eye,
       std::array<std::uint8_t, 3> last_ref_colour{};
     };
     return [&, trace = Trace{}](const Block& block) mutable {
-      const std::span<const Ray> rays(block.rays.data(), static_cast<std::size_t>(block.n));
-      intersect_scene_bvh(bvh, eye, rays, 1.0, trace.found, trace.refs);
+      if (block.n == block_pixels) {
+        // A whole block: every ray starts at the eye (the grid's), and the bundle cull
+        // takes the directions' hull from the grid's rows and columns.
+        const detail::DirectionHull hull = detail::block_hull(*block.grid, block.i0, block.i1, block.j0, block.j1);
+        detail::intersect_viewing_block(bvh, eye, block.rays.data(), hull, 1.0, trace.found.data(), trace.refs.data());
+      } else {
+        const std::span<const Ray> rays(block.rays.data(), static_cast<std::size_t>(block.n));
+        intersect_scene_bvh(bvh, eye, rays, 1.0, trace.found, trace.refs);
+      }
       for (int k = 0; k < block.n; ++k) {
         if (!trace.found[k]) continue;  // background stays black
         const PreliminaryHit& hit = *trace.found[k];

@@ -4,7 +4,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <bit>
 #include <cstdint>
 #include <random>
@@ -64,6 +66,78 @@ TEST(RenderPipeline, GridRaysAreViewingRaysBitForBit) {
   pose.topLeftCorner<3, 3>() = Eigen::AngleAxisd(0.3, Vector3d(1, 2, 3).normalized()).toRotationMatrix();
   pose.topRightCorner<3, 1>() = Vector3d(0.5, -1, 4);
   expect_grid_is_viewing_ray(make_pinhole_camera(intrinsics, pose, 640, 360), 640, 360, "pinhole camera");
+}
+
+// block_hull against the least and greatest direction components of the block's grid
+// rays (as values: a zero's sign may differ), over every 4 x 4 block of the image and
+// some blocks of other sizes; finite exactly when every component of every ray is.
+void expect_block_hulls_are_the_rays_hulls(const detail::RayGrid& grid, int width, int height,
+                                           const std::string& what) {
+  std::mt19937_64 random(width * 7919 + height);
+  int failures = 0;
+  const auto check = [&](int i0, int i1, int j0, int j1) {
+    const detail::DirectionHull hull = detail::block_hull(grid, i0, i1, j0, j1);
+    double lo[3], hi[3];
+    bool finite = true;
+    for (int axis = 0; axis < 3; ++axis) lo[axis] = INFINITY, hi[axis] = -INFINITY;
+    for (int i = i0; i < i1; ++i)
+      for (int j = j0; j < j1; ++j) {
+        const Ray ray = detail::grid_ray(grid, i, j);
+        for (int axis = 0; axis < 3; ++axis) {
+          finite = finite && std::isfinite(ray.direction[axis]);
+          lo[axis] = std::min(lo[axis], ray.direction[axis]), hi[axis] = std::max(hi[axis], ray.direction[axis]);
+        }
+      }
+    bool same = hull.finite == finite;
+    if (finite)
+      for (int axis = 0; axis < 3; ++axis) same = same && hull.lo[axis] == lo[axis] && hull.hi[axis] == hi[axis];
+    if (!same && failures++ < 5)
+      ADD_FAILURE() << what << ": rows [" << i0 << ", " << i1 << ") columns [" << j0 << ", " << j1
+                    << "): hull finite " << hull.finite << " lo (" << hull.lo[0] << ", " << hull.lo[1] << ", "
+                    << hull.lo[2] << ") hi (" << hull.hi[0] << ", " << hull.hi[1] << ", " << hull.hi[2]
+                    << "), rays finite " << finite << " lo (" << lo[0] << ", " << lo[1] << ", " << lo[2] << ") hi ("
+                    << hi[0] << ", " << hi[1] << ", " << hi[2] << ")";
+  };
+  for (int i0 = 0; i0 < height; i0 += 4)
+    for (int j0 = 0; j0 < width; j0 += 4) check(i0, std::min(i0 + 4, height), j0, std::min(j0 + 4, width));
+  std::uniform_int_distribution<int> row(0, height - 1), column(0, width - 1);
+  for (int k = 0; k < 200; ++k) {
+    const int i0 = row(random), j0 = column(random);
+    check(i0, std::min(height, i0 + 1 + row(random) % 9), j0, std::min(width, j0 + 1 + column(random) % 9));
+  }
+}
+
+TEST(RenderPipeline, BlockHullsAreTheHullsOfTheBlocksRays) {
+  const Camera course = make_camera({0, 0, 5}, {0, 0, -1}, {0, 1, 0}, 3, 1.7777777778, 1);
+  expect_block_hulls_are_the_rays_hulls(detail::make_ray_grid(course, 1920, 1080), 1920, 1080, "course camera");
+  std::mt19937_64 random(23);
+  std::uniform_real_distribution<double> coordinate(-3, 3), size(0.1, 4);
+  std::uniform_int_distribution<int> pixels(1, 300);
+  for (int k = 0; k < 20; ++k) {
+    const Vector3d eye(coordinate(random), coordinate(random), coordinate(random));
+    const Vector3d look(coordinate(random), coordinate(random), coordinate(random));
+    const Vector3d up(coordinate(random), coordinate(random), coordinate(random));
+    const Camera camera = make_camera(eye, look, up, size(random), size(random), size(random));
+    const int width = pixels(random), height = pixels(random);
+    expect_block_hulls_are_the_rays_hulls(detail::make_ray_grid(camera, width, height), width, height,
+                                          "random camera " + std::to_string(k));
+  }
+  // An axis-aligned camera, whose directions hold exact zeros of both signs, and grids
+  // with a NaN, an infinity or an overflowing part.
+  const Camera aligned = make_camera({0, 0, 0}, {0, 0, -1}, {0, 1, 0}, 1, 2, 2);
+  expect_block_hulls_are_the_rays_hulls(detail::make_ray_grid(aligned, 8, 8), 8, 8, "axis-aligned camera");
+  detail::RayGrid broken = detail::make_ray_grid(aligned, 16, 16);
+  broken.column_part[5].x() = std::nan("");
+  expect_block_hulls_are_the_rays_hulls(broken, 16, 16, "a NaN column");
+  broken = detail::make_ray_grid(aligned, 16, 16);
+  broken.column_part[0].y() = -INFINITY;
+  expect_block_hulls_are_the_rays_hulls(broken, 16, 16, "an infinite column");
+  broken = detail::make_ray_grid(aligned, 16, 16);
+  broken.row_v[9] = std::nan("");
+  expect_block_hulls_are_the_rays_hulls(broken, 16, 16, "a NaN row");
+  broken = detail::make_ray_grid(aligned, 16, 16);
+  broken.v = Vector3d(0, 1e308, 0), broken.column_part[3].y() = 1.7e308;
+  expect_block_hulls_are_the_rays_hulls(broken, 16, 16, "an overflowing sum");
 }
 
 Scene scene_of(std::vector<Object> objects) {
