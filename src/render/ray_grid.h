@@ -49,37 +49,67 @@ inline Ray grid_ray(const RayGrid& grid, int i, int j) {
   return Ray{grid.eye, grid.column_part[static_cast<std::size_t>(j)] + grid.row_v[static_cast<std::size_t>(i)] * grid.v};
 }
 
-// The hull of the directions of the rays in rows [i0, i1) and columns [j0, j1) (each
-// range not empty), from the grid's parts alone, without the rays. Component a of a
-// direction is fl(c_j[a] + fl(r_i v[a])) (c_j the column part, r_i the row's v_s), and
-// rounding is monotonic: fl(x + y) never decreases as x or y grows, and fl(r v[a]) moves
-// one way as r grows. So over the block the least component is fl(min c_j[a] + min
-// fl(r_i v[a])), which is itself a ray's (that of the column and row attaining the two
-// minima), and the greatest likewise: the same bits as the least and greatest taken
-// over the rays (the same values: where zeros of both signs tie, either sign may be the
-// one kept, and the cull reads a zero's sign nowhere). Every component lies between them,
-// so all are finite when both are and no part is a NaN (std::min passes a NaN over).
-inline DirectionHull block_hull(const RayGrid& grid, int i0, int i1, int j0, int j1) {
-  DirectionHull hull{};
+// The least and greatest of a set of vectors' components axis by axis, and whether every
+// component is finite (std::min and std::max pass a NaN over, so that is checked apart).
+struct PartHull {
+  double low[3], high[3];
+  bool finite;
+};
+
+// The hull of the column parts c_j of columns [j0, j1) (not empty).
+inline PartHull column_hull(const RayGrid& grid, int j0, int j1) {
+  PartHull hull{};
   hull.finite = true;
   for (int axis = 0; axis < 3; ++axis) {
-    double column_low = grid.column_part[static_cast<std::size_t>(j0)][axis], column_high = column_low;
+    hull.low[axis] = hull.high[axis] = grid.column_part[static_cast<std::size_t>(j0)][axis];
     for (int j = j0; j < j1; ++j) {
       const double c = grid.column_part[static_cast<std::size_t>(j)][axis];
-      column_low = std::min(column_low, c), column_high = std::max(column_high, c);
+      hull.low[axis] = std::min(hull.low[axis], c), hull.high[axis] = std::max(hull.high[axis], c);
       hull.finite = hull.finite && std::isfinite(c);
     }
-    double row_low = grid.row_v[static_cast<std::size_t>(i0)] * grid.v[axis], row_high = row_low;
+  }
+  return hull;
+}
+
+// The hull of the row products fl(r_i v) of rows [i0, i1) (not empty), as grid_ray forms them.
+inline PartHull row_hull(const RayGrid& grid, int i0, int i1) {
+  PartHull hull{};
+  hull.finite = true;
+  for (int axis = 0; axis < 3; ++axis) {
+    hull.low[axis] = hull.high[axis] = grid.row_v[static_cast<std::size_t>(i0)] * grid.v[axis];
     for (int i = i0; i < i1; ++i) {
       const double p = grid.row_v[static_cast<std::size_t>(i)] * grid.v[axis];
-      row_low = std::min(row_low, p), row_high = std::max(row_high, p);
+      hull.low[axis] = std::min(hull.low[axis], p), hull.high[axis] = std::max(hull.high[axis], p);
       hull.finite = hull.finite && std::isfinite(p);
     }
-    hull.lo[axis] = column_low + row_low;
-    hull.hi[axis] = column_high + row_high;
+  }
+  return hull;
+}
+
+// The hull of the directions of the rays in the rows and columns whose parts' hulls
+// these are. Component a of a direction is fl(c_j[a] + fl(r_i v[a])) (c_j the column
+// part, r_i the row's v_s), and rounding is monotonic: fl(x + y) never decreases as x or
+// y grows. So over the block the least component is fl(min c_j[a] + min fl(r_i v[a])),
+// which is itself a ray's (that of the column and row attaining the two minima), and the
+// greatest likewise: the same values as the least and greatest taken over the rays
+// (where zeros of both signs tie, either sign may be the one kept; the cull reads a
+// zero's sign nowhere). Every component lies between them, so all are finite when both
+// are and no part is a NaN.
+inline DirectionHull block_hull(const PartHull& columns, const PartHull& rows) {
+  DirectionHull hull{};
+  hull.finite = columns.finite && rows.finite;
+  for (int axis = 0; axis < 3; ++axis) {
+    hull.lo[axis] = columns.low[axis] + rows.low[axis];
+    hull.hi[axis] = columns.high[axis] + rows.high[axis];
     hull.finite = hull.finite && std::isfinite(hull.lo[axis]) && std::isfinite(hull.hi[axis]);
   }
   return hull;
+}
+
+// The hull of the directions of the rays in rows [i0, i1) and columns [j0, j1) (each
+// range not empty), from the grid's parts alone, without the rays.
+inline DirectionHull block_hull(const RayGrid& grid, int i0, int i1, int j0, int j1) {
+  return block_hull(column_hull(grid, j0, j1), row_hull(grid, i0, i1));
 }
 
 }  // namespace raycast::detail

@@ -73,12 +73,11 @@ namespace {
 constexpr int block_width = 4, block_height = 4, block_pixels = block_width * block_height;
 
 // One block's pixels: their viewing rays (viewing_ray's bits) and their places in the
-// images; rows [i0, i1) and columns [j0, j1) of the grid.
+// images; rows [i0, i1) and columns [j0, j1).
 struct Block {
   std::array<Ray, block_pixels> rays;
   std::array<std::size_t, block_pixels> pixels;
   int n = 0;
-  const detail::RayGrid* grid = nullptr;
   int i0 = 0, i1 = 0, j0 = 0, j1 = 0;
 };
 
@@ -86,16 +85,15 @@ struct Block {
 // with make_trace() (its caches are its own). Each pixel is written by exactly one task,
 // so the images do not depend on how the work is shared among threads. Pixels go in
 // blocks (bands of block_height rows): neighbouring rays, which the BVH traces together.
+// grid is the image's (make_ray_grid of options' size).
 template <typename MakeTrace>
-void for_each_block(const Camera& camera, const RenderOptions& options, const MakeTrace& make_trace) {
+void for_each_block(const detail::RayGrid& grid, const RenderOptions& options, const MakeTrace& make_trace) {
   const int width = options.width, height = options.height;
-  const detail::RayGrid grid = detail::make_ray_grid(camera, width, height);
   const int bands = (height + block_height - 1) / block_height;
   std::atomic<int> rows_finished = 0;
   tbb::parallel_for(tbb::blocked_range<int>(0, bands), [&](const tbb::blocked_range<int>& range) {
     auto trace = make_trace();
     Block block;
-    block.grid = &grid;
     for (int band = range.begin(); band != range.end(); ++band) {
       block.i0 = block_height * band;
       block.i1 = std::min(block_height * (band + 1), height);
@@ -158,7 +156,7 @@ Images render_exhaustive(const Scene& scene, const RenderOptions& options) {
   check_size(options);
   Images images = make_images(options);
   const PixelWriter writer{images, options.passes, scene.camera.focal_length};
-  for_each_block(scene.camera, options, [&] {
+  for_each_block(detail::make_ray_grid(scene.camera, options.width, options.height), options, [&] {
     return [&, normal_colours = NormalColours{}](const Block& block) mutable {
       for (int k = 0; k < block.n; ++k) {
         const std::optional<Hit> hit = first_hit(scene, block.rays[k], 1.0);
@@ -194,7 +192,15 @@ Images render_bvh(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& eye,
     if (const auto* plane = std::get_if<Plane>(&scene.objects[k]))
       object_colours[k].plane = true, object_colours[k].plane_normal = normal_colour(plane->normal);
   }
-  for_each_block(camera, options, [&] {
+  // The hulls of each block column's column parts and each band's row products, for the
+  // bundle cull (block_hull).
+  const detail::RayGrid grid = detail::make_ray_grid(camera, options.width, options.height);
+  std::vector<detail::PartHull> column_hulls, row_hulls;
+  for (int j0 = 0; j0 < options.width; j0 += block_width)
+    column_hulls.push_back(detail::column_hull(grid, j0, std::min(j0 + block_width, options.width)));
+  for (int i0 = 0; i0 < options.height; i0 += block_height)
+    row_hulls.push_back(detail::row_hull(grid, i0, std::min(i0 + block_height, options.height)));
+  for_each_block(grid, options, [&] {
     // Each task's own: the block's searches, and the last normals' colours.
     struct Trace {
       std::array<std::optional<PreliminaryHit>, block_pixels> found;
@@ -207,7 +213,8 @@ Images render_bvh(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& eye,
       if (block.n == block_pixels) {
         // A whole block: every ray starts at the eye (the grid's), and the bundle cull
         // takes the directions' hull from the grid's rows and columns.
-        const detail::DirectionHull hull = detail::block_hull(*block.grid, block.i0, block.i1, block.j0, block.j1);
+        const detail::DirectionHull hull = detail::block_hull(column_hulls[static_cast<std::size_t>(block.j0 / block_width)],
+                                                              row_hulls[static_cast<std::size_t>(block.i0 / block_height)]);
         detail::intersect_viewing_block(bvh, eye, block.rays.data(), hull, 1.0, trace.found.data(), trace.refs.data());
       } else {
         const std::span<const Ray> rays(block.rays.data(), static_cast<std::size_t>(block.n));
