@@ -46,19 +46,28 @@ void expect_grid_is_viewing_ray(const Camera& camera, int width, int height, con
     }
 }
 
-TEST(RenderPipeline, GridRaysAreViewingRaysBitForBit) {
-  expect_grid_is_viewing_ray(make_camera({0, 0, 5}, {0, 0, -1}, {0, 1, 0}, 3, 1.7777777778, 1), 1920, 1080, "course camera");
-  expect_grid_is_viewing_ray(make_camera({0, 0, 5}, {0, 0, -1}, {0, 1, 0}, 3, 1.7777777778, 1), 1, 1, "one pixel");
-  std::mt19937_64 random(11);
+// visit(camera, width, height, name) for twenty random cameras and image sizes.
+template <typename Visit>
+void for_random_cameras(std::uint64_t seed, const Visit& visit) {
+  std::mt19937_64 random(seed);
   std::uniform_real_distribution<double> coordinate(-3, 3), size(0.1, 4);
   std::uniform_int_distribution<int> pixels(1, 300);
   for (int k = 0; k < 20; ++k) {
     const Vector3d eye(coordinate(random), coordinate(random), coordinate(random));
     const Vector3d look(coordinate(random), coordinate(random), coordinate(random));
     const Vector3d up(coordinate(random), coordinate(random), coordinate(random));
-    expect_grid_is_viewing_ray(make_camera(eye, look, up, size(random), size(random), size(random)), pixels(random),
-                               pixels(random), "random camera " + std::to_string(k));
+    const Camera camera = make_camera(eye, look, up, size(random), size(random), size(random));
+    const int width = pixels(random), height = pixels(random);
+    visit(camera, width, height, "random camera " + std::to_string(k));
   }
+}
+
+TEST(RenderPipeline, GridRaysAreViewingRaysBitForBit) {
+  expect_grid_is_viewing_ray(make_camera({0, 0, 5}, {0, 0, -1}, {0, 1, 0}, 3, 1.7777777778, 1), 1920, 1080, "course camera");
+  expect_grid_is_viewing_ray(make_camera({0, 0, 5}, {0, 0, -1}, {0, 1, 0}, 3, 1.7777777778, 1), 1, 1, "one pixel");
+  for_random_cameras(11, [](const Camera& camera, int width, int height, const std::string& what) {
+    expect_grid_is_viewing_ray(camera, width, height, what);
+  });
   // An off-centre pinhole camera (non-zero shifts).
   Eigen::Matrix3d intrinsics;
   intrinsics << 500, 0, 301.5, 0, 480, 170.25, 0, 0, 1;
@@ -110,18 +119,9 @@ void expect_block_hulls_are_the_rays_hulls(const detail::RayGrid& grid, int widt
 TEST(RenderPipeline, BlockHullsAreTheHullsOfTheBlocksRays) {
   const Camera course = make_camera({0, 0, 5}, {0, 0, -1}, {0, 1, 0}, 3, 1.7777777778, 1);
   expect_block_hulls_are_the_rays_hulls(detail::make_ray_grid(course, 1920, 1080), 1920, 1080, "course camera");
-  std::mt19937_64 random(23);
-  std::uniform_real_distribution<double> coordinate(-3, 3), size(0.1, 4);
-  std::uniform_int_distribution<int> pixels(1, 300);
-  for (int k = 0; k < 20; ++k) {
-    const Vector3d eye(coordinate(random), coordinate(random), coordinate(random));
-    const Vector3d look(coordinate(random), coordinate(random), coordinate(random));
-    const Vector3d up(coordinate(random), coordinate(random), coordinate(random));
-    const Camera camera = make_camera(eye, look, up, size(random), size(random), size(random));
-    const int width = pixels(random), height = pixels(random);
-    expect_block_hulls_are_the_rays_hulls(detail::make_ray_grid(camera, width, height), width, height,
-                                          "random camera " + std::to_string(k));
-  }
+  for_random_cameras(23, [](const Camera& camera, int width, int height, const std::string& what) {
+    expect_block_hulls_are_the_rays_hulls(detail::make_ray_grid(camera, width, height), width, height, what);
+  });
   // An axis-aligned camera, whose directions hold exact zeros of both signs, and grids
   // with a NaN, an infinity or an overflowing part.
   const Camera aligned = make_camera({0, 0, 0}, {0, 0, -1}, {0, 1, 0}, 1, 2, 2);
