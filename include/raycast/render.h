@@ -69,6 +69,11 @@ std::uint8_t depth_grey(double focal_length, double t, const Eigen::Vector3d& di
 // The normal colour of a unit normal: floor(255 * (n / 2 + 1/2)) per channel.
 std::array<std::uint8_t, 3> normal_colour(const Eigen::Vector3d& normal);
 
+// normal_colour(cross.stableNormalized()), the colour of a triangle whose cross product
+// (triangle_cross) is cross, bit for bit, mostly without stableNormalized's six divisions
+// (an estimate with a proven error bound, the exact path where the bound cannot decide).
+std::array<std::uint8_t, 3> cross_normal_colour(const Eigen::Vector3d& cross);
+
 // The largest image, in pixels, that render() accepts unless told otherwise.
 inline constexpr long long default_max_pixels = 1LL << 28;
 

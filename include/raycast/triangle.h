@@ -34,8 +34,12 @@ std::optional<double> intersect_triangle(const Eigen::Vector3d& a, const Eigen::
                                          const Eigen::Vector3d& c, const Ray& ray,
                                          double min_t);
 
-// The unit normal normalize((b - a) x (c - a)), never flipped toward the viewer.
+// The unit normal normalize((b - a) x (c - a)), never flipped toward the viewer:
+// triangle_cross(a, b, c).stableNormalized().
 Eigen::Vector3d triangle_normal(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
                                 const Eigen::Vector3d& c);
+
+// The cross product (b - a) x (c - a) that triangle_normal normalises, the same bits.
+Eigen::Vector3d triangle_cross(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& c);
 
 }  // namespace raycast

@@ -109,11 +109,15 @@ std::optional<double> intersect_triangle(const Eigen::Vector3d& a, const Eigen::
   return watertight_test(*corners[order[0]], *corners[order[1]], *corners[order[2]], ray, min_t);
 }
 
+Eigen::Vector3d triangle_cross(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
+  return (b - a).cross(c - a);
+}
+
 Eigen::Vector3d triangle_normal(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
                                 const Eigen::Vector3d& c) {
   // stableNormalized: a tiny triangle whose cross product would underflow when squared
   // still gets a unit normal.
-  return (b - a).cross(c - a).stableNormalized();
+  return triangle_cross(a, b, c).stableNormalized();
 }
 
 }  // namespace raycast

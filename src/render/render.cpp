@@ -16,6 +16,7 @@
 #include "ray_grid.h"
 #include "raycast/bvh.h"
 #include "raycast/first_hit.h"
+#include "raycast/triangle.h"
 
 namespace raycast {
 
@@ -65,6 +66,35 @@ std::uint8_t depth_grey(double focal_length, double t, const Eigen::Vector3d& di
 std::array<std::uint8_t, 3> normal_colour(const Eigen::Vector3d& normal) {
   return {to_byte(normal.x() / 2 + 0.5), to_byte(normal.y() / 2 + 0.5),
           to_byte(normal.z() / 2 + 0.5)};
+}
+
+std::array<std::uint8_t, 3> cross_normal_colour(const Eigen::Vector3d& cross) {
+  // The estimate x~ = n * (1 / sqrt(n . n)) against the exact x = n / (sqrt(z) w) of
+  // stableNormalized (w = max |n_i|, z = |n / w|^2), both from the same n; u = 2^-53 and nu
+  // the real n / |n|. x_i = nu_i (1 + e) with |e| <= 6u (three roundings in z, one each in
+  // the square root, the product and the division), x~_i = nu_i (1 + e~) with |e~| <= 4.5u
+  // (three in n . n, then the square root, the reciprocal and the product), so
+  // |x~_i - x_i| <= 10.5u. (n . n is kept in [2^-900, 2^900]: nothing overflows, and what
+  // underflows, a square or a quotient of a component far below the largest, moves any
+  // result by less than 2^-170 of the largest term.) A channel's y = 255 (x / 2 + 1/2) takes
+  // two more roundings of at most 2^-45 each (y <= 255; x / 2 is exact, or off by 2^-1075
+  // below 2^-1021), so y~ and the exact y differ by at most 127.5 * 10.5u + 4 * 2^-45, below
+  // 2^-41. Where y~ lies more than 2^-32 from every integer and inside (0, 255), both
+  // truncate to the same byte and the clamp does nothing; anywhere else the exact path
+  // decides (the tests aim cross products at every byte's edges).
+  constexpr double margin = 0x1p-32;
+  const double squared = cross.squaredNorm();
+  if (!(squared >= 0x1p-900 && squared <= 0x1p900)) return normal_colour(cross.stableNormalized());
+  const double inverse = 1 / std::sqrt(squared);
+  std::array<std::uint8_t, 3> colour;
+  for (int axis = 0; axis < 3; ++axis) {
+    const double y = 255 * (cross[axis] * inverse / 2 + 0.5);
+    if (!(y > margin && y < 255 - margin)) return normal_colour(cross.stableNormalized());
+    const int below = static_cast<int>(y);  // truncation is floor for y > 0
+    if (y - below < margin || below + 1 - y < margin) return normal_colour(cross.stableNormalized());
+    colour[static_cast<std::size_t>(axis)] = static_cast<std::uint8_t>(below);
+  }
+  return colour;
 }
 
 namespace {
@@ -229,11 +259,16 @@ Images render_bvh(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& eye,
           const BvhTriangleRef ref = trace.refs[k];
           if (colours.plane) {
             normal = colours.plane_normal;
-          } else if (ref.packet != nullptr && ref.packet == trace.last_ref.packet && ref.lane == trace.last_ref.lane) {
+          } else if (ref.packet == nullptr) {
+            normal = trace.normal_colours.of(hit_normal(scene, bvh, block.rays[k], hit, ref));
+          } else if (ref.packet == trace.last_ref.packet && ref.lane == trace.last_ref.lane) {
             normal = trace.last_ref_colour;
           } else {
-            normal = trace.normal_colours.of(hit_normal(scene, bvh, block.rays[k], hit, ref));
-            if (ref.packet != nullptr) trace.last_ref = ref, trace.last_ref_colour = normal;
+            // A tree triangle: its colour from its cross product (the packet's corners in
+            // the listed order), without normalising it where the bytes are clear.
+            const auto corners = listed_corners(bvh, ref);
+            normal = cross_normal_colour(triangle_cross(corners[0], corners[1], corners[2]));
+            trace.last_ref = ref, trace.last_ref_colour = normal;
           }
         }
         writer.write(block.pixels[k], colours.id, hit.t, block.rays[k].direction, normal);

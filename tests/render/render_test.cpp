@@ -13,6 +13,7 @@
 #include "raycast/image_io.h"
 #include "raycast/mesh_gen.h"
 #include "raycast/render.h"
+#include "raycast/triangle.h"
 #include "support/test_support.h"
 
 namespace raycast {
@@ -74,6 +75,42 @@ TEST(Conventions, BytesAreTheCoursesFloorOnEveryValue) {
       ASSERT_EQ(normal_colour(Vector3d(n, 0, 0))[0], course_byte(n / 2 + 0.5)) << x;
       ASSERT_EQ(normal_colour(Vector3d(-1 - x, 0, 0))[0], course_byte((-1 - x) / 2 + 0.5)) << x;  // below 0
     }
+}
+
+// cross_normal_colour against normal_colour of the normalised cross product (what
+// triangle_normal gives), on random triangles of every size, on cross products aimed at
+// every byte's edges (where the estimate must hand over to the exact path), and on ones
+// too small, too large or zero for the estimate.
+TEST(Conventions, CrossNormalColourIsTheNormalisedCrossProductsColour) {
+  std::mt19937_64 random(318);
+  std::uniform_real_distribution<double> unit(-1, 1), exponent(-300, 300), nudge(-64, 64);
+  int checked = 0;
+  const auto expect_same = [&](const Vector3d& cross) {
+    ++checked;
+    ASSERT_EQ(cross_normal_colour(cross), normal_colour(cross.stableNormalized())) << cross.transpose();
+  };
+  for (int k = 0; k < 300'000; ++k) {
+    const Vector3d a(unit(random), unit(random), unit(random)), b(unit(random), unit(random), unit(random)),
+        c(unit(random), unit(random), unit(random));
+    const double scale = std::pow(2.0, exponent(random)) * (1 + unit(random) / 3);
+    expect_same(triangle_cross(scale * a, scale * b, scale * c));
+  }
+  // A first component whose normalised value lands within a few ulps of an edge
+  // 2 byte / 255 - 1 (y = 255 (x / 2 + 1/2) an integer), the others random.
+  for (int byte = 0; byte <= 255; ++byte)
+    for (int k = 0; k < 200; ++k) {
+      const double x = 2.0 * byte / 255 - 1 + nudge(random) * 0x1p-53;
+      const double rest = std::sqrt(std::max(0.0, 1 - x * x)), angle = 3.14159 * unit(random);
+      const double scale = std::pow(2.0, exponent(random) / 3) * (1 + unit(random) / 3);
+      expect_same(scale * Vector3d(x, rest * std::cos(angle), rest * std::sin(angle)));
+      expect_same(scale * Vector3d(rest * std::sin(angle), x, rest * std::cos(angle)));
+    }
+  for (const Vector3d& cross :
+       {Vector3d(0, 0, 0), Vector3d(1e-300, 0, 0), Vector3d(0, 1e-300, 2e-300), Vector3d(1e200, -1e200, 3e199),
+        Vector3d(0, 0, 1), Vector3d(0, -1, 0), Vector3d(1, 1, 1), Vector3d(1e-5, 1e-5, 1e-5),
+        Vector3d(1, 1e-320, 0)})
+    expect_same(cross);
+  EXPECT_GT(checked, 400'000);
 }
 
 TEST(Render, EmptySceneIsBlack) {
