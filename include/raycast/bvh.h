@@ -201,6 +201,8 @@ void intersect_scene_bvh(const SceneBvh& bvh, std::span<const Ray> rays, std::sp
 struct BvhTriangleRef {
   const void* packet = nullptr;  // a BvhPacket or a BvhFloatPacket, as the tree holds them
   int lane = 0;
+  // The same place: for a triangle in the tree, the same triangle (so the same normal bits).
+  friend bool operator==(const BvhTriangleRef&, const BvhTriangleRef&) = default;
 };
 
 // The corners of the triangle at ref (packet not null), in the scene's listed order: the
@@ -254,6 +256,10 @@ std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh
 void first_hits_bvh(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& origin, std::span<const Ray> rays,
                     double min_t, std::span<std::optional<Hit>> hits);
 
+// The same with each hit's place in the tree (refs[k] for rays[k]; see BvhTriangleRef).
+void first_hits_bvh(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& origin, std::span<const Ray> rays,
+                    double min_t, std::span<std::optional<Hit>> hits, std::span<BvhTriangleRef> refs);
+
 // first_hits_bvh's searches without the normals: hits[k] and refs[k] for rays[k], each
 // exactly what intersect_scene_bvh returns for it, traced as first_hits_bvh traces them
 // (runs of sixteen, then four, from origin.origin). For callers that need a normal only
@@ -266,10 +272,6 @@ void intersect_scene_bvh(const SceneBvh& bvh, const BvhOrigin& origin, std::span
 // the same bits as complete_hit's, from the packet's corners for a triangle in the tree.
 Eigen::Vector3d hit_normal(const Scene& scene, const SceneBvh& bvh, const Ray& ray, const PreliminaryHit& hit,
                            BvhTriangleRef ref);
-
-// The same with each hit's place in the tree (refs[k] for rays[k]; see BvhTriangleRef).
-void first_hits_bvh(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& origin, std::span<const Ray> rays,
-                    double min_t, std::span<std::optional<Hit>> hits, std::span<BvhTriangleRef> refs);
 
 // Bytes held by the acceleration structure (nodes, primitives, lists).
 std::size_t bvh_memory_bytes(const SceneBvh& bvh);

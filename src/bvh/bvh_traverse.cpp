@@ -489,7 +489,6 @@ void trace_large_bundle(const SceneBvh& bvh, const BvhOrigin& origin, const Ray*
                  searches + first);
 }
 
-
 }  // namespace
 
 // Whether no ray of a bundle from origin.origin can hit anything in the tree at t >= min_t:
@@ -599,12 +598,9 @@ void trace_run_of_sixteen(const SceneBvh& bvh, const BvhOrigin& origin, const Ra
 void detail::intersect_viewing_block(const SceneBvh& bvh, const BvhOrigin& origin, const Ray* rays,
                                      const DirectionHull& hull, double min_t, std::optional<PreliminaryHit>* hits,
                                      BvhTriangleRef* refs) {
-  if (bvh.nodes.empty() && bvh.loose.empty()) {
-    nearest_planes_from(bvh, origin, std::span<const Ray>(rays, 16), min_t, std::span(hits, 16));
-    std::fill_n(refs, 16, BvhTriangleRef{});
-    return;
-  }
-  trace_run_of_sixteen(bvh, origin, rays, true, bundle_misses_tree(origin, hull, min_t), min_t, hits, refs);
+  // A tree with nothing in it leaves only the planes, as a bundle that misses the tree does.
+  const bool misses_tree = (bvh.nodes.empty() && bvh.loose.empty()) || bundle_misses_tree(origin, hull, min_t);
+  trace_run_of_sixteen(bvh, origin, rays, true, misses_tree, min_t, hits, refs);
 }
 
 std::array<std::optional<PreliminaryHit>, 4> intersect_scene_bvh4(const SceneBvh& bvh, const BvhOrigin& origin,
@@ -669,7 +665,7 @@ void first_hits(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& origin
       if (refs) refs[k] = ref;
       if (!found[r]) {
         hits[k] = std::nullopt;
-      } else if (ref.packet != nullptr && ref.packet == previous.packet && ref.lane == previous.lane) {
+      } else if (ref.packet != nullptr && ref == previous) {
         // Neighbouring pixels often hit the same triangle: the same corners give the same
         // normal bits, so the previous ray's normal is copied rather than recomputed.
         hits[k] = Hit{found[r]->object, found[r]->triangle, found[r]->t, hits[k - 1]->normal};

@@ -127,7 +127,7 @@ class GroupTracer {
     if constexpr (std::is_same_v<FirstHit, Hit>) {
       store_hit(k, hit->t, hit->object, hit->triangle, uv, hit->normal, out_);
     } else {
-      if (ref.packet != last_ref_.packet || ref.lane != last_ref_.lane)
+      if (ref != last_ref_)
         last_ref_ = ref, last_normal_ = triangle_normal(corners[0], corners[1], corners[2]);
       store_hit(k, hit->t, hit->object, hit->triangle, uv, last_normal_, out_);
     }

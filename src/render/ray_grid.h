@@ -56,34 +56,30 @@ struct PartHull {
   bool finite;
 };
 
-// The hull of the column parts c_j of columns [j0, j1) (not empty).
-inline PartHull column_hull(const RayGrid& grid, int j0, int j1) {
+// The hull of value(k, axis) over k in [first, end) (not empty).
+template <typename Value>
+PartHull part_hull(int first, int end, const Value& value) {
   PartHull hull{};
   hull.finite = true;
   for (int axis = 0; axis < 3; ++axis) {
-    hull.low[axis] = hull.high[axis] = grid.column_part[static_cast<std::size_t>(j0)][axis];
-    for (int j = j0; j < j1; ++j) {
-      const double c = grid.column_part[static_cast<std::size_t>(j)][axis];
-      hull.low[axis] = std::min(hull.low[axis], c), hull.high[axis] = std::max(hull.high[axis], c);
-      hull.finite = hull.finite && std::isfinite(c);
+    hull.low[axis] = hull.high[axis] = value(first, axis);
+    for (int k = first; k < end; ++k) {
+      const double x = value(k, axis);
+      hull.low[axis] = std::min(hull.low[axis], x), hull.high[axis] = std::max(hull.high[axis], x);
+      hull.finite = hull.finite && std::isfinite(x);
     }
   }
   return hull;
 }
 
+// The hull of the column parts c_j of columns [j0, j1) (not empty).
+inline PartHull column_hull(const RayGrid& grid, int j0, int j1) {
+  return part_hull(j0, j1, [&](int j, int axis) { return grid.column_part[static_cast<std::size_t>(j)][axis]; });
+}
+
 // The hull of the row products fl(r_i v) of rows [i0, i1) (not empty), as grid_ray forms them.
 inline PartHull row_hull(const RayGrid& grid, int i0, int i1) {
-  PartHull hull{};
-  hull.finite = true;
-  for (int axis = 0; axis < 3; ++axis) {
-    hull.low[axis] = hull.high[axis] = grid.row_v[static_cast<std::size_t>(i0)] * grid.v[axis];
-    for (int i = i0; i < i1; ++i) {
-      const double p = grid.row_v[static_cast<std::size_t>(i)] * grid.v[axis];
-      hull.low[axis] = std::min(hull.low[axis], p), hull.high[axis] = std::max(hull.high[axis], p);
-      hull.finite = hull.finite && std::isfinite(p);
-    }
-  }
-  return hull;
+  return part_hull(i0, i1, [&](int i, int axis) { return grid.row_v[static_cast<std::size_t>(i)] * grid.v[axis]; });
 }
 
 // The hull of the directions of the rays in the rows and columns whose parts' hulls

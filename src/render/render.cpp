@@ -261,7 +261,7 @@ Images render_bvh(const Scene& scene, const SceneBvh& bvh, const BvhOrigin& eye,
             normal = colours.plane_normal;
           } else if (ref.packet == nullptr) {
             normal = trace.normal_colours.of(hit_normal(scene, bvh, block.rays[k], hit, ref));
-          } else if (ref.packet == trace.last_ref.packet && ref.lane == trace.last_ref.lane) {
+          } else if (ref == trace.last_ref) {
             normal = trace.last_ref_colour;
           } else {
             // A tree triangle: its colour from its cross product (the packet's corners in
