@@ -94,7 +94,7 @@ add_library(raycast::raycast ALIAS raycast)
 # only when the CPU reports AVX2 at run time, so the library runs on any x86-64.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
   target_sources(raycast PRIVATE src/bvh/bvh_traverse_avx2.cpp)
-  set_source_files_properties(src/bvh/bvh_traverse_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
+  set_source_files_properties(src/bvh/bvh_traverse_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
   target_sources(raycast PRIVATE src/queries/crossings_avx2.cpp)
   set_source_files_properties(src/queries/crossings_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
   # The AVX-512 leaf test likewise (AVX-512F). -mfma only because Eigen's headers refuse

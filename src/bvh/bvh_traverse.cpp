@@ -19,6 +19,9 @@
 //  - Each float t has a relative error below 3 * 2^-24; comparisons allow a slack
 //    of 4 * 2^-20 relative, and the thresholds min_t and best t are rounded outward.
 //    Pruning is strict (entry > best), so equal-t ties are still visited.
+//  - The single-ray walk takes each slab's t as one fused multiply-subtract for rays
+//    starting near a scene of moderate coordinates (fused_box_test_is_sound, in
+//    bvh_traverse_kernel.h, gives the bound: the pad absorbs the extra error).
 //  - Bundles of rays that share slabs first test a node against the bundle's range
 //    of reciprocals (bvh_traverse_avx2.cpp): rounding is monotonic, so the range's
 //    entry is at most, and its exit at least, each ray's own float entry and exit,
@@ -68,7 +71,7 @@ std::atomic<TraversalKernel> kernel_limit{TraversalKernel::avx512};
 // What the CPU offers, asked once (x86-64 builds only have the SIMD kernels).
 bool cpu_offers(TraversalKernel kernel) {
 #ifdef RAYCAST_HAVE_SIMD_KERNELS
-  static const bool avx2 = __builtin_cpu_supports("avx2");
+  static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
   static const bool avx512 = avx2 && __builtin_cpu_supports("avx512f");
   switch (kernel) {
     case TraversalKernel::avx512: return avx512;

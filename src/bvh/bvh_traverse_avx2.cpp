@@ -1,5 +1,7 @@
 // The BVH walk with AVX2 box tests: one 8-wide slab test per node. This file alone
-// is compiled with -mavx2; bvh_traverse.cpp calls it only on CPUs that have AVX2.
+// is compiled with -mavx2 -mfma (-ffp-contract=off still keeps every multiply and add
+// separate; only the fused box test asks for a fused operation); bvh_traverse.cpp calls
+// it only on CPUs that have AVX2 and FMA.
 
 #include <immintrin.h>
 
@@ -16,16 +18,20 @@ namespace raycast::detail {
 
 namespace {
 
-// The slab test of all 8 children of a node against one ray.
-struct Avx2BoxTest {
-  __m256 origin_near[3], origin_far[3], inverse[3];
+// The slab test of all 8 children of a node against one ray. Fused: each slab's t as
+// fma(bound, inverse, fl(origin * inverse)), one operation fewer, for rays for which
+// fused_box_test_is_sound holds (its argument is there); else (bound - origin) * inverse.
+template <bool fused>
+struct SlabBoxTest {
+  __m256 origin_near[3], origin_far[3], inverse[3];  // fused: each bracket times the inverse
   int near_offset[3], far_offset[3];
   __m256 min_threshold;
 
-  explicit Avx2BoxTest(const BoxRay& r) {
+  explicit SlabBoxTest(const BoxRay& r) {
     for (int axis = 0; axis < 3; ++axis) {
-      origin_near[axis] = _mm256_set1_ps(r.origin_near[axis]);
-      origin_far[axis] = _mm256_set1_ps(r.origin_far[axis]);
+      const float scale = fused ? r.inverse[axis] : 1.0f;
+      origin_near[axis] = _mm256_set1_ps(r.origin_near[axis] * scale);
+      origin_far[axis] = _mm256_set1_ps(r.origin_far[axis] * scale);
       inverse[axis] = _mm256_set1_ps(r.inverse[axis]);
       near_offset[axis] = r.near_offset[axis];
       far_offset[axis] = r.far_offset[axis];
@@ -40,14 +46,21 @@ struct Avx2BoxTest {
     for (int axis = 0; axis < 3; ++axis) {
       const __m256 near = _mm256_load_ps(base + near_offset[axis]);
       const __m256 far = _mm256_load_ps(base + far_offset[axis]);
-      entry = _mm256_max_ps(entry, _mm256_mul_ps(_mm256_sub_ps(near, origin_near[axis]), inverse[axis]));
-      exit = _mm256_min_ps(exit, _mm256_mul_ps(_mm256_sub_ps(far, origin_far[axis]), inverse[axis]));
+      if constexpr (fused) {
+        entry = _mm256_max_ps(entry, _mm256_fmsub_ps(near, inverse[axis], origin_near[axis]));
+        exit = _mm256_min_ps(exit, _mm256_fmsub_ps(far, inverse[axis], origin_far[axis]));
+      } else {
+        entry = _mm256_max_ps(entry, _mm256_mul_ps(_mm256_sub_ps(near, origin_near[axis]), inverse[axis]));
+        exit = _mm256_min_ps(exit, _mm256_mul_ps(_mm256_sub_ps(far, origin_far[axis]), inverse[axis]));
+      }
     }
     const __m256 alive = _mm256_cmp_ps(entry, _mm256_mul_ps(exit, _mm256_set1_ps(alive_factor)), _CMP_LE_OQ);
     _mm256_store_ps(entries, _mm256_blendv_ps(_mm256_set1_ps(std::numeric_limits<float>::infinity()), entry, alive));
     return static_cast<unsigned>(_mm256_movemask_ps(alive));
   }
 };
+using Avx2BoxTest = SlabBoxTest<false>;
+using FusedBoxTest = SlabBoxTest<true>;
 
 // The exact watertight test (leaf_triangle_t) on the four lanes of a packet at once:
 // per lane the same IEEE double operations in the same order (no FMA: the
@@ -186,10 +199,27 @@ unsigned packet_hits_within_avx2(const BvhFloatPacket& packet, const Ray& ray, c
   return packet_hits_within(packet, ray, triangle_ray, min_t, max_t);
 }
 
-void traverse_avx2(const SceneBvh& bvh, const Ray& ray, const TriangleRay& triangle_ray, double min_t,
-                   Search& search, const BoxRay& box_ray) {
+namespace {
+
+// traverse_avx2 with the plain box test (a function of its own, so that the fused walk
+// of the common case is laid out as it was before there were two).
+[[gnu::noinline]] void traverse_unfused_avx2(const SceneBvh& bvh, const Ray& ray, const TriangleRay& triangle_ray,
+                                             double min_t, Search& search, const BoxRay& box_ray) {
   with_packets(bvh, [&](const auto* packets) {
     traverse_with(bvh, packets, search, Avx2BoxTest(box_ray), Avx2LeafTest(ray, triangle_ray, min_t, search));
+  });
+}
+
+}  // namespace
+
+void traverse_avx2(const SceneBvh& bvh, const Ray& ray, const TriangleRay& triangle_ray, double min_t,
+                   Search& search, const BoxRay& box_ray) {
+  if (!fused_box_test_is_sound(bvh.extent, box_ray)) {
+    traverse_unfused_avx2(bvh, ray, triangle_ray, min_t, search, box_ray);
+    return;
+  }
+  with_packets(bvh, [&](const auto* packets) {
+    traverse_with(bvh, packets, search, FusedBoxTest(box_ray), Avx2LeafTest(ray, triangle_ray, min_t, search));
   });
 }
 

@@ -90,6 +90,29 @@ inline void make_box_ray(const Ray& ray, const float* below, const float* above,
   make_box_ray_from(scaled, reciprocal, below, above, min_t, exponent, r);
 }
 
+// The single-ray walk's box test may take each slab's t as one fused multiply-subtract,
+// fma(bound, inverse, fl(origin * inverse)), instead of (bound - origin) * inverse (one
+// operation fewer per slab) when this holds for the ray: every origin bracket within
+// 32 * extent, with extent <= 2^15. Why that loses nothing: against the product of the
+// rounded difference, the fused form differs by fl(o i)'s rounding, at most |o i| 2^-24
+// in box t (its own rounding of the result is the relative error the slack already
+// allows). In space, an error e in a slab's box t is e |d| along that axis (box t times
+// the scaled direction d is the displacement), and |i d| <= 1 + 2^-23, so the slab plane
+// moves by at most |o| 2^-24 (1 + 2^-23) <= 2^-19 extent (1 + 2^-22) (the limit below is
+// 32 extent rounded to float, at most 2^-24 of it more): with the exact
+// tests' 2^-24 extent, still inside the pad of 2^-18 extent. A component treated as
+// zero has inverse 2^100, a power of two: fl(o i) is then exact and the fused t is the
+// product's, with the same sign. And nothing overflows: |o|, the bounds (extent plus
+// the pad) and 32 extent stay below 2^21, and inverses at most 2^100, so every product
+// is below 2^121.
+inline bool fused_box_test_is_sound(double extent, const BoxRay& r) {
+  const float limit = extent <= 0x1p15 ? static_cast<float>(32 * extent) : 0.0f;
+  bool within = true;
+  for (int axis = 0; axis < 3; ++axis)
+    within &= std::abs(r.origin_near[axis]) <= limit && std::abs(r.origin_far[axis]) <= limit;
+  return within;
+}
+
 // A child waiting on the traversal stack, with its float entry t.
 struct StackEntry {
   std::int32_t child;

@@ -811,6 +811,56 @@ TEST(Bvh, AxisParallelRaysOnBoxFaces) {
   expect_same_hits(scene, bvh, rays, 1.0, "axis-parallel min_t 1");
 }
 
+// The single-ray walk's fused box test is taken only for origins within 32 extents of a
+// scene of coordinates up to 2^15 (fused_box_test_is_sound), and there loses nothing:
+// rays aimed at every vertex and edge midpoint (hits on the boxes' faces and corners)
+// from just inside and just outside that limit, and from far beyond it, at several
+// scales, give first_hit's answers.
+TEST(Bvh, FusedBoxTestOnlyWithinItsBound) {
+  const auto box_ray_of = [](const Ray& ray) {
+    float below[3], above[3];
+    detail::make_origin_brackets(ray.origin, below, above);
+    detail::BoxRay box_ray;
+    const double largest = ray.direction.cwiseAbs().maxCoeff();
+    detail::make_box_ray(ray, below, above, 0.0, detail::box_exponent(largest), box_ray);
+    return box_ray;
+  };
+  const Vector3d toward(0.6, -0.48, 0.64);  // a unit vector
+  EXPECT_TRUE(detail::fused_box_test_is_sound(1.0, box_ray_of({Vector3d(31, -31, 31.9), -toward})));
+  EXPECT_FALSE(detail::fused_box_test_is_sound(1.0, box_ray_of({Vector3d(1, -33, 0), -toward})));
+  EXPECT_TRUE(detail::fused_box_test_is_sound(0x1p15, box_ray_of({0x1p19 * toward, -toward})));
+  EXPECT_FALSE(detail::fused_box_test_is_sound(0x1p16, box_ray_of({Vector3d(1, 0, 0), -toward})));
+
+  std::mt19937_64 random(3170);
+  for (const double scale : {1.0, 0x1p-40, 0x1p10, 0x1p14, 0x1p15, 0x1p16}) {
+    Mesh mesh = make_uv_sphere({0.1, -0.2, 0.05}, 1, 12, 20);
+    for (Vector3d& v : mesh.vertices) v *= scale;
+    const Scene scene = scene_of({mesh});
+    const SceneBvh bvh = build_scene_bvh(scene);
+    std::vector<Vector3d> targets = mesh.vertices;
+    for (const auto& t : mesh.triangles)
+      for (int e = 0; e < 3; ++e) targets.push_back((mesh.vertices[t[e]] + mesh.vertices[t[(e + 1) % 3]]) / 2);
+    for (const double distance : {2.0, 30.0, 34.0, 1024.0, 65536.0}) {
+      std::vector<Ray> rays;
+      int fused = 0;
+      for (const Vector3d& target : targets) {
+        const Vector3d origin = target + distance * bvh.extent * random_direction(random).normalized();
+        rays.push_back({origin, target - origin});
+        fused += detail::fused_box_test_is_sound(bvh.extent, box_ray_of(rays.back()));
+      }
+      const std::string what = "scale " + std::to_string(scale) + ", distance " + std::to_string(distance);
+      EXPECT_GT(expect_same_hits(scene, bvh, rays, 0.0, what), static_cast<int>(rays.size()) / 3) << what;
+      // Origins within 32 extents take the fused test at the scales it allows, the others never.
+      if (distance < 30 && scale <= 0x1p14) {
+        EXPECT_EQ(fused, static_cast<int>(rays.size())) << what;
+      }
+      if (distance > 1000 || scale > 0x1p15) {
+        EXPECT_EQ(fused, 0) << what;
+      }
+    }
+  }
+}
+
 // Rays the float traversal cannot vouch for fall back to the exhaustive search.
 TEST(Bvh, UnusualRaysAndLimits) {
   const Mesh mesh = make_uv_sphere({0, 0, 0}, 1, 20, 30);
