@@ -27,6 +27,9 @@ using namespace detail;
 
 namespace {
 
+// The largest tree (in primitives) whose collapse splits leaves into free slots.
+constexpr std::size_t split_leaves_up_to = std::size_t{1} << 20;
+
 bool all_finite_centre(const Sphere& sphere) {
   return std::isfinite(sphere.center[0]) && std::isfinite(sphere.center[1]) && std::isfinite(sphere.center[2]);
 }
@@ -162,8 +165,13 @@ SceneBvh build_scene_bvh(const Scene& scene) {
   {
     const BuildNodes binary = build_binary_tree(refs, root.box, root.centroids);
     int max_depth = 0;
-    bvh.nodes = collapse(binary.get(), max_depth, leaves);
+    // Leaves split into free slots make renders of trees up to about a million
+    // primitives 2-6% faster; on the 5.2M mesh, whose walks wait for memory, the extra
+    // leaves made the render 2% slower and the build 10% slower (README, The fast path).
+    std::vector<LeafSplit> splits;
+    bvh.nodes = collapse(binary.get(), refs.size() <= split_leaves_up_to, max_depth, leaves, splits);
     bvh.max_depth = max_depth;
+    split_leaves(refs, bvh.nodes, leaves, splits);
   }
 
   // Keep only which primitive each reference is, so that the packets need not

@@ -124,10 +124,23 @@ using BuildNodes = std::unique_ptr<BuildNode[], BuildNodesDeleter>;
 // centroids every ref's centroid.
 BuildNodes build_binary_tree(PrimitiveRefs& refs, const Box& box, const Box& centroids);
 
+// A leaf the collapse split in two: its halves' records in the leaf list.
+struct LeafSplit {
+  std::size_t left, right;
+};
+
 // Collapses the binary tree into 8-wide nodes: each wide node takes its binary
-// node's children and keeps opening the largest inner one until it has 8.
-// Leaves get consecutive packet ranges, listed in leaves to be filled later.
-BvhNodes collapse(const BuildNode* binary, int& max_depth, std::vector<LeafRecord>& leaves);
+// node's children and keeps opening the largest inner one until it has 8, then (when
+// split_leaves_into_free_slots) splits its largest leaves of more than one packet into
+// free slots. Leaves get consecutive packet ranges, listed in leaves to be filled later;
+// the split leaves (each half listed with the whole leaf's references) in splits.
+BvhNodes collapse(const BuildNode* binary, bool split_leaves_into_free_slots, int& max_depth,
+                  std::vector<LeafRecord>& leaves, std::vector<LeafSplit>& splits);
+
+// Divides each split leaf's references (reordered within its range) between its
+// halves, and sets the halves' records and boxes.
+void split_leaves(PrimitiveRefs& refs, BvhNodes& nodes, std::vector<LeafRecord>& leaves,
+                  const std::vector<LeafSplit>& splits);
 
 // Writes one primitive into a packet lane.
 template <typename Packet>

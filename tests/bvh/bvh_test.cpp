@@ -263,6 +263,48 @@ TEST(BvhBuild, OutwardRoundingIsTheNearestFloatOrItsNeighbour) {
 // (above) the nearest float when that is below (above) the coordinate, else the float
 // one further; signs, zeros, subnormals, exact floats and values between floats. The
 // brackets must be strictly below and above.
+// Whatever the collapse does with a leaf (here, on trees small enough, halves of leaves
+// of two packets in free slots), every primitive of the scene is in exactly one leaf lane,
+// and every leaf's box encloses its triangles' corners; and the build is the same each time.
+TEST(BvhBuild, EveryPrimitiveInOneLeafWhoseBoxEnclosesIt) {
+  for (const Mesh& mesh : {make_torus_knot(2, 3, 1, 0.3, 700, 16), make_random_soup(30000, 5)}) {
+    const Scene scene = scene_of({mesh, Sphere{{0.2, 0.1, 0.3}, 0.25}});
+    const SceneBvh bvh = build_scene_bvh(scene);
+    ASSERT_FALSE(bvh.packets.empty());
+    std::vector<int> seen(mesh.triangles.size() + 1, 0);  // the last: the sphere
+    int one_packet_leaves = 0, two_packet_leaves = 0;
+    for (const BvhNode& node : bvh.nodes)
+      for (int slot = 0; slot < bvh_width; ++slot) {
+        const std::uint32_t packets = node.count[slot] & ~leaf_has_spheres;
+        if (packets == 0) continue;
+        (packets == 1 ? one_packet_leaves : two_packet_leaves) += 1;
+        for (std::uint32_t p = 0; p < packets; ++p) {
+          const BvhPacket& packet = bvh.packets[static_cast<std::size_t>(node.child[slot]) + p];
+          for (int lane = 0; lane < bvh_packet_width; ++lane) {
+            if (packet.object[lane] < 0) continue;
+            if (packet.object[lane] == 1) {
+              ++seen.back();
+              continue;
+            }
+            ++seen[static_cast<std::size_t>(packet.triangle[lane])];
+            const float lower[3] = {node.lower_x[slot], node.lower_y[slot], node.lower_z[slot]};
+            const float upper[3] = {node.upper_x[slot], node.upper_y[slot], node.upper_z[slot]};
+            for (const auto* corner : {packet.a, packet.b, packet.c})
+              for (int axis = 0; axis < 3; ++axis) {
+                ASSERT_LE(lower[axis], corner[axis][lane]);
+                ASSERT_GE(upper[axis], corner[axis][lane]);
+              }
+          }
+        }
+      }
+    EXPECT_TRUE(std::all_of(seen.begin(), seen.end(), [](int n) { return n == 1; }));
+    EXPECT_GT(one_packet_leaves, two_packet_leaves);  // (most leaves of two packets were split)
+    const SceneBvh again = build_scene_bvh(scene);
+    ASSERT_EQ(again.nodes.size(), bvh.nodes.size());
+    EXPECT_EQ(std::memcmp(again.nodes.data(), bvh.nodes.data(), bvh.nodes.size() * sizeof(BvhNode)), 0);
+  }
+}
+
 TEST(BvhLeaf, OriginBracketsAreTheNeighbouringFloats) {
   const auto expected_below = [](double o) {
     const float nearest = static_cast<float>(o);
