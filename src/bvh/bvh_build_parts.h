@@ -105,6 +105,10 @@ struct LeafRecord {
 // The exact-test data of one bounded primitive of the scene.
 BvhPrimitive primitive_at(const Scene& scene, std::int32_t object, std::int32_t triangle);
 
+// Asks the memory system for what primitive_at will read of a mesh triangle: its corner
+// indices, or (corners, once the indices have come) its three vertices.
+void prefetch_primitive(const Scene& scene, std::int32_t object, std::int32_t triangle, bool corners);
+
 // References to the scene's bounded primitives in object order (mesh triangles
 // in index order), boxes rounded outward but not yet padded; planes go to
 // bvh.planes, non-finite primitives to bvh.loose, never-hit triangles nowhere.

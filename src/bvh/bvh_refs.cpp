@@ -96,6 +96,17 @@ BvhPrimitive primitive_at(const Scene& scene, std::int32_t object, std::int32_t 
   return p;
 }
 
+void prefetch_primitive(const Scene& scene, std::int32_t object, std::int32_t triangle, bool corners) {
+  const auto* mesh = std::get_if<Mesh>(&scene.objects[static_cast<std::size_t>(object)]);
+  if (mesh == nullptr) return;  // a triangle object or a sphere: its data is in the object itself
+  const auto& indices = mesh->triangles[static_cast<std::size_t>(triangle)];
+  if (!corners) {
+    __builtin_prefetch(&indices);
+    return;
+  }
+  for (int k = 0; k < 3; ++k) __builtin_prefetch(mesh->vertices[static_cast<std::size_t>(indices[k])].data());
+}
+
 // References to the scene's bounded primitives in object order (mesh triangles
 // in index order); planes go to bvh.planes, non-finite primitives to bvh.loose.
 PrimitiveRefs make_refs(const Scene& scene, SceneBvh& bvh) {
