@@ -70,6 +70,20 @@ bool corners_are_floats(const Scene& scene) {
   return true;
 }
 
+// Whether consecutive references (in leaf order) lie far apart in their meshes: a mean
+// distance of more than 2^14 triangles over the first 4096 pairs of one object. (Measured
+// on the benchmark's meshes: 66,093 for the soup, 107 to 1,331 for the others; there, the
+// fill's prefetches took the soup's build from 92 to 75 ms and cost the height field 4%.)
+template <typename Ids>
+bool references_scattered(const Ids& ids) {
+  double distance = 0;
+  std::size_t pairs = 0;
+  for (std::size_t k = 0; k + 1 < ids.size() && pairs < 4096; ++k)
+    if (ids[k + 1].object == ids[k].object)
+      distance += std::abs(static_cast<double>(ids[k + 1].triangle) - ids[k].triangle), ++pairs;
+  return pairs > 0 && distance > 0x1p14 * static_cast<double>(pairs);
+}
+
 // Fills packets (of either corner type) leaf by leaf, in parallel, each triangle's
 // corners in canonical order (done once here, not per ray); unused lanes keep three
 // equal (zero) corners, which no ray can hit. The array is allocated unwritten and
@@ -78,19 +92,7 @@ bool corners_are_floats(const Scene& scene) {
 template <typename Packets, typename Ids>
 void fill_packets(const Scene& scene, const std::vector<LeafRecord>& leaves, const Ids& ids, std::size_t packet_count,
                   Packets& packets, SceneBvh& bvh) {
-  // Whether consecutive references (in leaf order) lie far apart in their meshes: a
-  // mean distance of more than 2^14 triangles over the first 4096 pairs. (Measured on the
-  // benchmark's meshes: 66,093 for the soup, 107 to 1,331 for the others; there, the
-  // prefetches below took the soup's build from 92 to 75 ms and cost the height field 4%.)
-  bool scattered = false;
-  {
-    double distance = 0;
-    std::size_t pairs = 0;
-    for (std::size_t k = 0; k + 1 < ids.size() && pairs < 4096; ++k)
-      if (ids[k + 1].object == ids[k].object)
-        distance += std::abs(static_cast<double>(ids[k + 1].triangle) - ids[k].triangle), ++pairs;
-    scattered = pairs > 0 && distance > 0x1p14 * static_cast<double>(pairs);
-  }
+  const bool scattered = references_scattered(ids);
   using Packet = typename Packets::value_type;
   packets.resize(packet_count);
   bvh.corner_orders.resize(packet_count * bvh_packet_width);

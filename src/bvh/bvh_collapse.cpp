@@ -4,7 +4,6 @@
 #include <algorithm>
 #include <array>
 #include <type_traits>
-#include <utility>
 #include <vector>
 
 #include <tbb/blocked_range.h>
@@ -25,6 +24,13 @@ struct Slot {
   std::int32_t first, count;  // a leaf's references (count > 0)
   int partner = -1;           // a half: the other half's slot
 };
+
+// Sets child slot's box in node.
+void set_child_box(BvhNode& node, std::size_t slot, const Box& box) {
+  node.lower_x[slot] = box.lower[0], node.upper_x[slot] = box.upper[0];
+  node.lower_y[slot] = box.lower[1], node.upper_y[slot] = box.upper[1];
+  node.lower_z[slot] = box.lower[2], node.upper_z[slot] = box.upper[2];
+}
 
 }  // namespace
 
@@ -97,9 +103,7 @@ BvhNodes collapse(const BuildNode* binary, bool split_leaves_into_free_slots, in
     for (int slot = 0; slot < child_count; ++slot) {
       // (A half keeps its whole leaf's box until split_leaves narrows it.)
       const Slot& child = children[slot];
-      node.lower_x[slot] = child.box.lower[0], node.upper_x[slot] = child.box.upper[0];
-      node.lower_y[slot] = child.box.lower[1], node.upper_y[slot] = child.box.upper[1];
-      node.lower_z[slot] = child.box.lower[2], node.upper_z[slot] = child.box.upper[2];
+      set_child_box(node, static_cast<std::size_t>(slot), child.box);
       if (child.count > 0) {
         const auto packet_count = static_cast<std::int32_t>(child.partner >= 0 ? 1 : packet_cost(child.count));
         node.child[slot] = packets;
@@ -160,13 +164,9 @@ void split_leaves(PrimitiveRefs& refs, BvhNodes& nodes, std::vector<LeafRecord>&
       left.ref_count = cut;
       right.first_ref = left.first_ref + cut;
       right.ref_count = n - cut;
-      for (const auto& [record, half] : {std::pair{&left, prefix[cut - 1]}, std::pair{&right, suffix[n - cut - 1]}}) {
-        BvhNode& node = nodes[static_cast<std::size_t>(record->node)];
-        const auto slot = static_cast<std::size_t>(record->slot);
-        node.lower_x[slot] = half.lower[0], node.upper_x[slot] = half.upper[0];
-        node.lower_y[slot] = half.lower[1], node.upper_y[slot] = half.upper[1];
-        node.lower_z[slot] = half.lower[2], node.upper_z[slot] = half.upper[2];
-      }
+      set_child_box(nodes[static_cast<std::size_t>(left.node)], static_cast<std::size_t>(left.slot), prefix[cut - 1]);
+      set_child_box(nodes[static_cast<std::size_t>(right.node)], static_cast<std::size_t>(right.slot),
+                    suffix[n - cut - 1]);
     }
   });
 }

@@ -83,15 +83,16 @@ std::array<std::uint8_t, 3> cross_normal_colour(const Eigen::Vector3d& cross) {
   // truncate to the same byte and the clamp does nothing; anywhere else the exact path
   // decides (the tests aim cross products at every byte's edges).
   constexpr double margin = 0x1p-32;
+  const auto exact = [&] { return normal_colour(cross.stableNormalized()); };
   const double squared = cross.squaredNorm();
-  if (!(squared >= 0x1p-900 && squared <= 0x1p900)) return normal_colour(cross.stableNormalized());
+  if (!(squared >= 0x1p-900 && squared <= 0x1p900)) return exact();
   const double inverse = 1 / std::sqrt(squared);
   std::array<std::uint8_t, 3> colour;
   for (int axis = 0; axis < 3; ++axis) {
     const double y = 255 * (cross[axis] * inverse / 2 + 0.5);
-    if (!(y > margin && y < 255 - margin)) return normal_colour(cross.stableNormalized());
+    if (!(y > margin && y < 255 - margin)) return exact();
     const int below = static_cast<int>(y);  // truncation is floor for y > 0
-    if (y - below < margin || below + 1 - y < margin) return normal_colour(cross.stableNormalized());
+    if (y - below < margin || below + 1 - y < margin) return exact();
     colour[static_cast<std::size_t>(axis)] = static_cast<std::uint8_t>(below);
   }
   return colour;
